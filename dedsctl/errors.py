@@ -1,0 +1,42 @@
+"""The one exception type a user can cause, and how it prints.
+
+Every error that stems from user input (a spec, a file, an option) is raised as
+:class:`UserError` with the position where there is one.  The CLI prints it as a
+single line ``file:line:col: message`` and exits with code 2; nothing else in the
+code base prints errors, so the format is uniform across commands.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Position:
+    """A place in a user's file; ``line`` and ``col`` are 1-based."""
+
+    file: str
+    line: int | None = None
+    col: int | None = None
+
+    def __str__(self) -> str:
+        parts = [self.file]
+        if self.line is not None:
+            parts.append(str(self.line))
+            if self.col is not None:
+                parts.append(str(self.col))
+        return ":".join(parts)
+
+
+class UserError(Exception):
+    """An error caused by user input; printed as one line, exit code 2."""
+
+    exit_code = 2
+
+    def __init__(self, message: str, position: Position | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.position = position
+
+    def __str__(self) -> str:
+        return f"{self.position}: {self.message}" if self.position else self.message

@@ -1,0 +1,151 @@
+"""Load a spec file: YAML with positions -> pydantic structure -> cross-references.
+
+Every problem becomes a :class:`~dedsctl.errors.UserError` carrying the
+``file:line:col`` of the offending value, so ``dedsctl validate`` can print one
+clear line.  The result is a :class:`~dedsctl.spec.model.Spec` whose expressions
+are parsed and whose names are known to be consistent.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from dedsctl.errors import Position, UserError
+from dedsctl.spec.expr import Expr, ExprSyntaxError, parse_expr
+from dedsctl.spec.model import Spec
+from dedsctl.spec.yamlpos import Located, PathKey, load_yaml, loads_yaml
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Load and validate the spec at ``path``."""
+    return _build(load_yaml(path))
+
+
+def loads_spec(text: str, file: str = "<string>") -> Spec:
+    """Load and validate a spec given as YAML text."""
+    return _build(loads_yaml(text, file))
+
+
+def spec_from_data(data: dict[str, Any], file: str = "<data>") -> Spec:
+    """Validate a spec given as plain Python data (positions are then unknown)."""
+    return _build(Located(data=data, file=file))
+
+
+def _build(located: Located) -> Spec:
+    data = located.data
+    if not isinstance(data, dict):
+        raise UserError("a spec is a mapping with 'name', 'resources', 'laws', 'predicates', …", located.position(()))
+    try:
+        spec = Spec.model_validate(data)
+    except ValidationError as err:
+        first = err.errors()[0]
+        loc: PathKey = tuple(first["loc"])
+        raise UserError(_pydantic_message(first), _value_position(located, loc, first["type"])) from None
+    spec._source = located.file
+    _check(spec, located)
+    return spec
+
+
+def _value_position(located: Located, loc: PathKey, kind: str) -> Position:
+    if kind != "extra_forbidden" and (*loc, "__value__") in located.positions:
+        return located.position((*loc, "__value__"))
+    return located.position(loc)
+
+
+def _pydantic_message(error: dict[str, Any]) -> str:
+    loc = ".".join(str(p) for p in error["loc"])
+    kind = error["type"]
+    if kind == "extra_forbidden":
+        return f"unknown key {error['loc'][-1]!r}" + (f" in {'.'.join(map(str, error['loc'][:-1]))}" if len(error["loc"]) > 1 else "")
+    if kind == "missing":
+        return f"missing key {loc!r}"
+    return f"{loc}: {error['msg']}"
+
+
+def _check(spec: Spec, located: Located) -> None:
+    def fail(message: str, *path: str | int) -> UserError:
+        return UserError(message, _value_position(located, path, ""))
+
+    owner: dict[str, str] = {}
+    for pool, names in spec.resources.items():
+        if not names:
+            raise fail(f"resource pool {pool!r} is empty", "resources", pool)
+        for i, name in enumerate(names):
+            if name in owner:
+                raise fail(f"resource {name!r} is in pools {owner[name]!r} and {pool!r}; names must be unique", "resources", pool, i)
+            owner[name] = pool
+
+    for lname, law in spec.laws.items():
+        for side in ("input", "output"):
+            sig = getattr(law, side)
+            if sig.type not in spec.resources:
+                raise fail(f"law {lname!r}: unknown resource type {sig.type!r} (known: {', '.join(spec.resources)})", "laws", lname, side, "type")
+            if sig.size > len(spec.resources[sig.type]):
+                raise fail(f"law {lname!r}: {side} size {sig.size} exceeds the {len(spec.resources[sig.type])} resources of pool {sig.type!r}", "laws", lname, side, "size")
+        if law.input.from_ is not None:
+            raise fail(f"law {lname!r}: 'from' belongs to the output signature", "laws", lname, "input", "from")
+        if law.output.from_ == "input":
+            if law.output.type != law.input.type:
+                raise fail(f"law {lname!r}: output drawn from the input must have the input's type {law.input.type!r}", "laws", lname, "output", "type")
+            if law.output.size > law.input.size:
+                raise fail(f"law {lname!r}: output size {law.output.size} exceeds the input size {law.input.size}", "laws", lname, "output", "size")
+
+    names = set(spec.predicates)
+    clash = names & {"true", "false"}
+    if clash:
+        raise fail(f"{sorted(clash)[0]!r} is reserved and cannot name a predicate", "predicates", sorted(clash)[0])
+
+    for pname, pred in spec.predicates.items():
+        _check_binding(spec, fail, pred.law, pred.input, None, ("predicates", pname))
+    if spec.controllers is not None:
+        if not spec.controllers:
+            raise fail("'controllers' is empty; omit it to use the default enumeration", "controllers")
+        for i, c in enumerate(spec.controllers):
+            _check_binding(spec, fail, c.law, c.input, c.output, ("controllers", i))
+
+    def compile_expr(text: str, *path: str | int) -> Expr:
+        pos = _value_position(located, path, "")
+        try:
+            expr = parse_expr(text)
+        except ExprSyntaxError as err:
+            col = pos.col + err.offset + _quote_offset(located, path) if pos.col is not None else None
+            raise UserError(f"bad expression {text!r}: {err}", Position(pos.file, pos.line, col)) from None
+        unknown = sorted(expr.names() - names)
+        if unknown:
+            raise UserError(f"unknown predicate {unknown[0]!r} in expression {text!r} (known: {', '.join(spec.predicates)})", pos)
+        return expr
+
+    spec._safety = {k: compile_expr(v, "constraints", "safety", k) for k, v in spec.constraints.safety.items()}
+    spec._domain = {k: compile_expr(v, "constraints", "domain", k) for k, v in spec.constraints.domain.items()}
+    spec._guards = {k: compile_expr(law.guard, "laws", k, "guard") for k, law in spec.laws.items() if law.guard is not None}
+    spec._marked = compile_expr(spec.marked, "marked") if spec.marked is not None else None
+
+
+def _quote_offset(located: Located, path: PathKey) -> int:
+    """1 if the scalar at ``path`` was written quoted (its column points at the quote)."""
+    return 1 if (*path, "__value__") in located.positions and located.file != "<data>" else 0
+
+
+def _check_binding(spec: Spec, fail, law_name: str, inp: list[str], out: list[str] | None, path: PathKey) -> None:
+    what = f"{path[0][:-1]} {path[1]!r}" if isinstance(path[1], str) else f"controller {path[1]}"
+    if law_name not in spec.laws:
+        raise fail(f"{what}: unknown law {law_name!r} (known: {', '.join(spec.laws)})", *path, "law")
+    law = spec.laws[law_name]
+    rtype = spec.resource_type()
+    for side, resources, sig in (("input", inp, law.input), ("output", out, law.output)):
+        if resources is None:
+            continue
+        for i, r in enumerate(resources):
+            if r not in rtype:
+                raise fail(f"{what}: unknown resource {r!r}", *path, side, i)
+            if rtype[r] != sig.type:
+                raise fail(f"{what}: resource {r!r} is a {rtype[r]!r}, but law {law_name!r} takes {sig.type!r} {side}", *path, side, i)
+        if len(set(resources)) != len(resources):
+            raise fail(f"{what}: {side} names a resource twice", *path, side)
+        if len(resources) != sig.size:
+            raise fail(f"{what}: law {law_name!r} takes {sig.size} {sig.type!r} {side} resources, got {len(resources)}", *path, side)
+    if out is not None and law.output.from_ == "input" and not set(out) <= set(inp):
+        raise fail(f"{what}: law {law_name!r} draws its output from its input, but {sorted(set(out) - set(inp))[0]!r} is not an input", *path, "output")

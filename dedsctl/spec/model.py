@@ -1,0 +1,126 @@
+"""The spec of a robot's control basis, as pydantic models.
+
+This is the schema users write in YAML (``dedsctl schema`` prints it as JSON
+Schema).  Structural checks (types, unknown keys, sizes) live here; checks that
+relate one part of the spec to another (a predicate names a known law, its input
+matches the law's type signature, …) live in :mod:`dedsctl.spec.load`, where the
+YAML positions are at hand for the error messages.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
+
+from dedsctl.spec.expr import Expr
+
+_NAME = r"^[A-Za-z_][A-Za-z0-9_]*$"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+
+class Signature(_Strict):
+    """One side of a law's type signature: ``size`` resources of pool ``type``."""
+
+    type: str = Field(description="The resource pool (a key of `resources`).")
+    size: int = Field(ge=1, description="How many resources of that pool the law binds.")
+    from_: Literal["input"] | None = Field(
+        default=None,
+        alias="from",
+        description="`input`: the output is drawn from the controller's input set; "
+        "otherwise from every resource of the pool.",
+    )
+
+
+class Law(_Strict):
+    """A control law of the control basis with its input/output type signature."""
+
+    input: Signature
+    output: Signature
+    guard: str | None = Field(
+        default=None, description="Controllers of this law may only be activated in states where GUARD holds."
+    )
+    description: str | None = None
+
+
+class PredicateDef(_Strict):
+    """A predicate: a law bound to input resources; true iff that controller converged."""
+
+    law: str
+    input: list[str] = Field(min_length=1)
+
+
+class ControllerDef(_Strict):
+    """An explicitly listed controller (replaces the default enumeration when given)."""
+
+    law: str
+    input: list[str] = Field(min_length=1)
+    output: list[str] = Field(min_length=1)
+
+
+class Constraints(_Strict):
+    """Named boolean constraints over the predicates."""
+
+    safety: dict[str, str] = Field(default_factory=dict, description="Every supervisor state satisfies these.")
+    domain: dict[str, str] = Field(
+        default_factory=dict, description="States violating these cannot physically occur (dropped as outcomes)."
+    )
+
+
+class SpecModel(_Strict):
+    """A control-basis spec: resources, laws, predicates, concurrency and constraints."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_.\-]+$")
+    description: str | None = None
+    resources: dict[str, list[str]] = Field(min_length=1, description="Typed pools: type -> resource names.")
+    laws: dict[str, Law] = Field(min_length=1)
+    predicates: dict[str, PredicateDef] = Field(min_length=1)
+    controllers: list[ControllerDef] | None = Field(
+        default=None, description="Explicit controllers; by default each predicate's law on its input and every output."
+    )
+    concurrency: int = Field(default=1, ge=1, description="Longest subject-to chain c1 ◁ c2 ◁ … of distinct controllers.")
+    constraints: Constraints = Field(default_factory=Constraints)
+    marked: str | None = Field(default=None, description="If given, the supervisor must also be nonblocking to it.")
+
+
+class Spec(SpecModel):
+    """A validated spec with its expressions parsed (built by :func:`dedsctl.spec.load_spec`)."""
+
+    _safety: dict[str, Expr] = PrivateAttr(default_factory=dict)
+    _domain: dict[str, Expr] = PrivateAttr(default_factory=dict)
+    _guards: dict[str, Expr] = PrivateAttr(default_factory=dict)
+    _marked: Expr | None = PrivateAttr(default=None)
+    _source: str = PrivateAttr(default="<spec>")
+
+    @property
+    def predicate_names(self) -> tuple[str, ...]:
+        """Predicate order: the bit order of state strings such as ``"10011"``."""
+        return tuple(self.predicates)
+
+    @property
+    def safety(self) -> dict[str, Expr]:
+        return dict(self._safety)
+
+    @property
+    def domain(self) -> dict[str, Expr]:
+        return dict(self._domain)
+
+    @property
+    def guards(self) -> dict[str, Expr]:
+        """Law name -> parsed guard, for laws that have one."""
+        return dict(self._guards)
+
+    @property
+    def marked_expr(self) -> Expr | None:
+        return self._marked
+
+    @property
+    def source(self) -> str:
+        return self._source
+
+    def resource_type(self) -> dict[str, str]:
+        """Resource name -> its pool."""
+        return {r: t for t, names in self.resources.items() for r in names}
