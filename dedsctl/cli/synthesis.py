@@ -1,0 +1,170 @@
+"""Commands of the spec and synthesis rooms: synthesize, validate, explain, schema, export."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from dedsctl import __version__
+from dedsctl.cli import main
+from dedsctl.errors import Position, UserError
+from dedsctl.export import atomic_write_text, check_new, figure_dot, render, to_faudes_gen
+from dedsctl.spec import Spec, load_spec
+from dedsctl.spec.expr import ExprSyntaxError, parse_expr
+from dedsctl.spec.model import SpecModel
+from dedsctl.synthesis import Supervisor, synthesize
+from dedsctl.synthesis.automaton import Automaton, build_automaton, load_automaton
+
+_SPEC = click.Path(dir_okay=False, path_type=Path)
+
+
+def _state_filter(sup_predicates: tuple[str, ...], text: str | None, space) -> object:
+    if text is None:
+        return None
+    try:
+        expr = parse_expr(text)
+    except ExprSyntaxError as err:
+        raise UserError(f"bad expression {text!r}: {err}", Position("--states", 1, err.offset + 1)) from None
+    unknown = sorted(expr.names() - set(sup_predicates))
+    if unknown:
+        raise UserError(f"unknown predicate {unknown[0]!r} (known: {', '.join(sup_predicates)})", Position("--states"))
+    return space.evaluate(expr)
+
+
+def _summary(spec: Spec, sup: Supervisor) -> str:
+    f = sup.figures
+    lines = [
+        f"spec {spec.name} ({spec.source}): {f['predicates']} predicates ({', '.join(sup.predicates)}), concurrency {spec.concurrency}",
+        f"  controllers              {f['controllers']:>12,}",
+        f"  concurrent controllers   {f['concurrent_controllers']:>12,}",
+        f"  safe controllers         {f['safe_controllers']:>12,}",
+        f"  predicate states         {f['predicate_states']:>12,}",
+        f"  supervisor states        {f['admissible_states']:>12,}",
+        f"  enabled actions          {f['actions']:>12,}   ({f['mean_actions_per_state']:.1f} per state)",
+        f"  transitions              {f['transitions']:>12,}   ({f['mean_outcomes_per_action']:.2f} outcomes per action)",
+        f"  synthesis                {f['seconds'] * 1000:>12.1f} ms   ({f['groups']} composite groups, {f['rounds']} fixpoint rounds"
+        + (", nonblocking" if spec.marked_expr is not None else "") + ")",
+    ]
+    return "\n".join(lines)
+
+
+@main.command("synthesize")
+@click.argument("spec_path", metavar="SPEC", type=_SPEC)
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="Write automaton.json, supervisor.dot/.svg/.png and figures.json here.")
+@click.option("--json", "as_json", is_flag=True, help="Print the figures as one JSON object.")
+@click.option("--states", "states_expr", metavar="EXPR", help="Figure and automaton only for states where EXPR holds.")
+@click.option("--max-edges", type=click.IntRange(min=1), help="Keep only the N heaviest edges in the figure.")
+@click.option("--force", is_flag=True, help="Overwrite files in --out.")
+def synthesize_cmd(spec_path: Path, out_dir: Path | None, as_json: bool, states_expr: str | None,
+                   max_edges: int | None, force: bool) -> None:
+    """Synthesize the safe supervisor of SPEC and report its figures."""
+    t0 = time.perf_counter()
+    spec = load_spec(spec_path)
+    sup = synthesize(spec)
+    written: list[Path] = []
+    if out_dir is not None:
+        names = ["automaton.json", "figures.json", "spec.yaml", "supervisor.dot", "supervisor.svg", "supervisor.png"]
+        targets = [out_dir / n for n in names]
+        check_new(targets, force)
+        subset = _state_filter(sup.predicates, states_expr, sup.space)
+        automaton = build_automaton(sup, subset, states_expr)
+        dot = figure_dot(automaton, max_edges=max_edges, title=f"{spec.name}: DEDS supervisor")
+        figures = dict(sup.figures)
+        config = {
+            "dedsctl": __version__,
+            "spec": str(spec_path),
+            "spec_sha256": hashlib.sha256(spec_path.read_bytes()).hexdigest(),
+            "states": states_expr,
+            "max_edges": max_edges,
+            "command": sys.argv,
+        }
+        atomic_write_text(out_dir / "automaton.json", json.dumps(automaton.to_json(), indent=1) + "\n")
+        atomic_write_text(out_dir / "figures.json", json.dumps({"figures": figures, "config": config}, indent=2) + "\n")
+        atomic_write_text(out_dir / "spec.yaml", spec_path.read_text(encoding="utf-8"))
+        render(dot, "dot", out_dir / "supervisor.dot")
+        render(dot, "svg", out_dir / "supervisor.svg")
+        render(dot, "png", out_dir / "supervisor.png")
+        written = targets
+    elapsed = time.perf_counter() - t0
+    if as_json:
+        out = dict(sup.figures)
+        out["total_seconds"] = elapsed
+        if out_dir is not None:
+            out["out"] = str(out_dir)
+        click.echo(json.dumps(out))
+        return
+    click.echo(_summary(spec, sup))
+    click.echo(f"  total                    {elapsed * 1000:>12.1f} ms")
+    if written:
+        click.echo(f"wrote {out_dir}/: " + ", ".join(p.name for p in written))
+
+
+@main.command("validate")
+@click.argument("spec_path", metavar="SPEC", type=_SPEC)
+def validate_cmd(spec_path: Path) -> None:
+    """Check SPEC: syntax, names, type signatures, expressions."""
+    spec = load_spec(spec_path)
+    click.echo(f"{spec_path}: ok ({len(spec.predicates)} predicates, {len(spec.laws)} laws, concurrency {spec.concurrency})")
+
+
+@main.command("explain")
+@click.argument("spec_path", metavar="SPEC", type=_SPEC)
+@click.option("--state", required=True, help="A predicate vector such as 10011.")
+@click.option("--action", "action_name", metavar="NAME", help="A controller or chain 'a <| b' (b primary).")
+def explain_cmd(spec_path: Path, state: str, action_name: str | None) -> None:
+    """Why STATE is (not) a supervisor state, or why an action is (not) enabled there."""
+    spec = load_spec(spec_path)
+    sup = synthesize(spec)
+    sup.space.index(state)  # validates the vector
+    if action_name is None:
+        why = sup.why_excluded(state)
+        if why is None:
+            acts = sup.enabled(state)
+            click.echo(f"{state} is a supervisor state with {len(acts)} enabled actions:")
+            for c in acts:
+                click.echo(f"  {c.name}  ->  {' '.join(sup.outcomes(state, c))}")
+        else:
+            click.echo(why)
+        return
+    comp = sup.basis.find(action_name)
+    why = sup.why_disabled(state, comp)
+    if why is None:
+        click.echo(f"{comp.name} is enabled at {state}; outcomes: {' '.join(sup.outcomes(state, comp))}")
+    else:
+        click.echo(why)
+
+
+@main.command("schema")
+def schema_cmd() -> None:
+    """Print the JSON Schema of the spec format."""
+    click.echo(json.dumps(SpecModel.model_json_schema(by_alias=True), indent=2))
+
+
+@main.command("export")
+@click.argument("automaton_path", metavar="AUTOMATON", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--format", "fmt", required=True, type=click.Choice(["dot", "svg", "png", "json", "faudes"]))
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="Default: beside AUTOMATON.")
+@click.option("--max-edges", type=click.IntRange(min=1), help="Keep only the N heaviest edges in a figure.")
+@click.option("--force", is_flag=True, help="Overwrite the output file.")
+def export_cmd(automaton_path: Path, fmt: str, output: Path | None, max_edges: int | None, force: bool) -> None:
+    """Export an automaton written by `synthesize --out` as a figure, JSON or libFAUDES .gen."""
+    automaton: Automaton = load_automaton(automaton_path)
+    suffix = {"faudes": ".gen"}.get(fmt, f".{fmt}")
+    if output is None:
+        output = automaton_path.with_suffix(suffix)
+        if output == automaton_path:
+            output = automaton_path.with_name(automaton_path.stem + ".export" + suffix)
+    check_new([output], force)
+    if fmt == "json":
+        atomic_write_text(output, json.dumps(automaton.to_json(), indent=1) + "\n")
+    elif fmt == "faudes":
+        atomic_write_text(output, to_faudes_gen(automaton))
+    else:
+        render(figure_dot(automaton, max_edges=max_edges), fmt, output)
+    click.echo(str(output))

@@ -1,0 +1,172 @@
+"""The explicit supervisor automaton, built only on request and only when it fits.
+
+:class:`Automaton` is the plain-data form of a supervisor: its states, and per
+state each enabled action with its outcomes.  It is what ``--out DIR`` writes as
+JSON and what later commands (``export``, the runtime) load back, so it carries the
+controllers' law/input/output and never needs the spec to be re-synthesised.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from dedsctl.errors import Position, UserError
+from dedsctl.synthesis.controllers import Composite, Controller
+from dedsctl.synthesis.supervisor import Supervisor
+
+FORMAT = "dedsctl.automaton/1"
+MAX_TRANSITIONS = 2_000_000
+
+
+@dataclass(frozen=True)
+class Action:
+    """An enabled action at one state: the composite (controller ids, primary first) and its outcomes."""
+
+    controllers: tuple[int, ...]
+    outcomes: tuple[str, ...]
+
+
+@dataclass
+class Automaton:
+    """A nondeterministic automaton over predicate states (the supervisor, or a view of it)."""
+
+    name: str
+    predicates: tuple[str, ...]
+    controllers: tuple[Controller, ...]
+    states: tuple[str, ...]
+    actions: dict[str, tuple[Action, ...]]
+    figures: dict[str, Any] = field(default_factory=dict)
+    filter: str | None = None
+
+    def composite(self, action: Action) -> Composite:
+        return Composite(tuple(self.controllers[i] for i in action.controllers))
+
+    def action_name(self, action: Action) -> str:
+        return self.composite(action).name
+
+    @property
+    def transition_count(self) -> int:
+        return sum(len(a.outcomes) for acts in self.actions.values() for a in acts)
+
+    def edge_counts(self) -> Counter[tuple[str, str]]:
+        """(state, successor) -> how many enabled actions may lead there (the figure's edges)."""
+        out: Counter[tuple[str, str]] = Counter()
+        for x, acts in self.actions.items():
+            for a in acts:
+                for y in a.outcomes:
+                    out[(x, y)] += 1
+        return out
+
+    def to_networkx(self) -> nx.MultiDiGraph:
+        """One edge per (state, action, outcome) triple, keyed by the action's name."""
+        g = nx.MultiDiGraph(name=self.name, predicates=self.predicates)
+        g.add_nodes_from(self.states)
+        for x, acts in self.actions.items():
+            for a in acts:
+                name = self.action_name(a)
+                for y in a.outcomes:
+                    g.add_edge(x, y, key=name, action=name)
+        return g
+
+    # --- JSON --------------------------------------------------------------------------------------
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT,
+            "name": self.name,
+            "predicates": list(self.predicates),
+            "controllers": [
+                {"id": i, "name": c.name, "law": c.law, "input": list(c.input), "output": list(c.output), "predicate": c.predicate}
+                for i, c in enumerate(self.controllers)
+            ],
+            "states": list(self.states),
+            "actions": {
+                x: [{"controllers": list(a.controllers), "name": self.action_name(a), "outcomes": list(a.outcomes)} for a in acts]
+                for x, acts in self.actions.items()
+            },
+            "figures": self.figures,
+            "filter": self.filter,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any], file: str = "<json>") -> Automaton:
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise UserError(f"not a dedsctl automaton (expected \"format\": \"{FORMAT}\")", Position(file))
+        try:
+            controllers = tuple(
+                Controller(c["law"], tuple(c["input"]), tuple(c["output"]), c.get("predicate")) for c in data["controllers"]
+            )
+            actions = {
+                x: tuple(Action(tuple(a["controllers"]), tuple(a["outcomes"])) for a in acts)
+                for x, acts in data["actions"].items()
+            }
+            return cls(
+                name=data["name"],
+                predicates=tuple(data["predicates"]),
+                controllers=controllers,
+                states=tuple(data["states"]),
+                actions=actions,
+                figures=dict(data.get("figures", {})),
+                filter=data.get("filter"),
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            raise UserError(f"malformed automaton file: {err!r}", Position(file)) from None
+
+
+def load_automaton(path: str | Path) -> Automaton:
+    file = str(path)
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UserError("no such file", Position(file)) from None
+    except json.JSONDecodeError as err:
+        raise UserError(f"malformed JSON: {err.msg}", Position(file, err.lineno, err.colno)) from None
+    return Automaton.from_json(data, file)
+
+
+def build_automaton(sup: Supervisor, states: np.ndarray | None = None, filter_text: str | None = None,
+                    limit: int = MAX_TRANSITIONS) -> Automaton:
+    """List the supervisor's (state, action, outcome) triples, optionally for a subset of states.
+
+    Refuses with a clear message when the listing would exceed ``limit`` transitions;
+    the figures are always available without it (:attr:`Supervisor.figures`).
+    """
+    selected = sup.admissible if states is None else (sup.admissible & states)
+    sp = sup.space
+    estimate = 0
+    for g in sup.groups:
+        en = sup.enabled_set(g) & selected
+        if en.any():
+            estimate += g.count * int(en.sum()) * (1 << len(sp.axes(g.effect)))
+    if estimate > limit:
+        raise UserError(
+            f"the explicit automaton would list up to {estimate:,} transitions (limit {limit:,}); "
+            "use the figures (`dedsctl synthesize --json`), or select states with --states EXPR"
+        )
+    index = {c: i for i, c in enumerate(sup.basis.controllers)}
+    actions: dict[str, tuple[Action, ...]] = {}
+    for xi in np.flatnonzero(selected):
+        x = int(xi)
+        acts: list[Action] = []
+        for g in sup.groups:
+            if not sup._enabled_at(g, x):
+                continue
+            outs = tuple(sp.state(y) for y in sup.outcome_indices(x, g.effect))
+            acts.extend(Action(tuple(index[c] for c in comp.controllers), outs) for comp in sup.members(g))
+        actions[sp.state(x)] = tuple(acts)
+    fig = {k: v for k, v in sup.figures.items() if k != "seconds"}
+    return Automaton(
+        name=sup.spec.name,
+        predicates=sup.predicates,
+        controllers=sup.basis.controllers,
+        states=tuple(actions),
+        actions=actions,
+        figures=fig,
+        filter=filter_text,
+    )
