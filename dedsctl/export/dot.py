@@ -48,6 +48,9 @@ def figure_dot(automaton: Automaton, max_edges: int | None = None, title: str | 
     for s in automaton.states:
         n_actions = len(automaton.actions.get(s, ()))
         lines.append(f"  {_quote(s)} [tooltip={_quote(f'{s}: {n_actions} enabled actions')}];")
+    shown = set(automaton.states)
+    for y in sorted({y for (_x, y), _c in edges} - shown):
+        lines.append(f"  {_quote(y)} [style=dashed, color=gray50, fontcolor=gray40, tooltip={_quote(y + ': outside the selection')}];")
     for (x, y), c in edges:
         width = 0.4 + 2.6 * c / heaviest
         lines.append(f"  {_quote(x)} -> {_quote(y)} [label={c}, penwidth={width:.2f}];")

@@ -5,7 +5,9 @@ controllable activations and uncontrollable outcomes: from a predicate state x, 
 controllable event of action a leads to an intermediate state ``x/a``; from there one
 uncontrollable event per outcome y (``y:VECTOR``) leads to y.  Predicate states are
 marked (an action completed) unless the spec has ``marked``, whose states are then
-the marked ones.  Event names use controller ids (``c0``…, listed in a comment) because
+the marked ones.  The supervisor has no designated initial state, so a fresh state
+``init`` with a controllable event ``start:VECTOR`` into each supervisor state keeps the
+generator deterministic while letting a tool start anywhere.  Event names use controller ids (``c0``…, listed in a comment) because
 libFAUDES symbols must be plain tokens.
 """
 
@@ -24,10 +26,12 @@ def to_faudes_gen(automaton: Automaton, marked: set[str] | None = None) -> str:
     """libFAUDES ``System`` file text of the automaton (controllability as event attributes)."""
     controllable: dict[str, None] = {}
     uncontrollable: dict[str, None] = {}
-    states: list[str] = []
+    states: list[str] = ["init"]
     trans: list[tuple[str, str, str]] = []
     for x in automaton.states:
         states.append(f"s{x}")
+        controllable[f"start:{x}"] = None
+        trans.append(("init", f"start:{x}", f"s{x}"))
     for x, acts in automaton.actions.items():
         for a in acts:
             ev = _event(a.controllers)
@@ -54,7 +58,7 @@ def to_faudes_gen(automaton: Automaton, marked: set[str] | None = None) -> str:
     lines += [f'"{a}" "{e}" "{b}"' for a, e, b in trans]
     lines.append("</TransRel>")
     lines.append("<InitStates>")
-    lines += [f'"s{x}"' for x in automaton.states]
+    lines.append('"init"')
     lines.append("</InitStates>")
     lines.append("<MarkedStates>")
     lines += [f'"{s}"' for s in marks]

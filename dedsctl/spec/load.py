@@ -8,10 +8,12 @@ are parsed and whose names are known to be consistent.
 
 from __future__ import annotations
 
+import difflib
+import typing
 from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from dedsctl.errors import Position, UserError
 from dedsctl.spec.expr import Expr, ExprSyntaxError, parse_expr
@@ -41,7 +43,9 @@ def _build(located: Located) -> Spec:
     try:
         spec = Spec.model_validate(data)
     except ValidationError as err:
-        first = err.errors()[0]
+        errors = err.errors()
+        # an unknown key is usually the cause of a "missing" one beside it (a typo): report it first
+        first = min(errors, key=lambda e: (e["type"] != "extra_forbidden", len(e["loc"])))
         loc: PathKey = tuple(first["loc"])
         raise UserError(_pydantic_message(first), _value_position(located, loc, first["type"])) from None
     spec._source = located.file
@@ -59,10 +63,31 @@ def _pydantic_message(error: dict[str, Any]) -> str:
     loc = ".".join(str(p) for p in error["loc"])
     kind = error["type"]
     if kind == "extra_forbidden":
-        return f"unknown key {error['loc'][-1]!r}" + (f" in {'.'.join(map(str, error['loc'][:-1]))}" if len(error["loc"]) > 1 else "")
+        where = f" in {'.'.join(map(str, error['loc'][:-1]))}" if len(error["loc"]) > 1 else ""
+        return f"unknown key {error['loc'][-1]!r}{where}{_did_you_mean(error['loc'])}"
     if kind == "missing":
         return f"missing key {loc!r}"
     return f"{loc}: {error['msg']}"
+
+
+def _did_you_mean(loc: tuple) -> str:
+    """Suggest the schema key closest to an unknown one."""
+    model: type[BaseModel] | None = Spec
+    for part in loc[:-1]:
+        if model is None:
+            return ""
+        field = model.model_fields.get(str(part))
+        if field is None:  # a dict key (a law or predicate name) or a list index: descend into the value type
+            continue
+        ann = field.annotation
+        args = typing.get_args(ann)
+        candidates = [a for a in (ann, *args, *[b for a in args for b in typing.get_args(a)]) if isinstance(a, type) and issubclass(a, BaseModel)]
+        model = candidates[0] if candidates else None
+    if model is None:
+        return ""
+    keys = [f.alias or name for name, f in model.model_fields.items()]
+    close = difflib.get_close_matches(str(loc[-1]), keys, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _check(spec: Spec, located: Located) -> None:
@@ -98,8 +123,14 @@ def _check(spec: Spec, located: Located) -> None:
     if clash:
         raise fail(f"{sorted(clash)[0]!r} is reserved and cannot name a predicate", "predicates", sorted(clash)[0])
 
+    bound: dict[tuple[str, frozenset[str]], str] = {}
     for pname, pred in spec.predicates.items():
         _check_binding(spec, fail, pred.law, pred.input, None, ("predicates", pname))
+        key = (pred.law, frozenset(pred.input))
+        if key in bound:
+            raise fail(f"predicate {pname!r} binds law {pred.law!r} to the same input as {bound[key]!r}; "
+                       "a controller has one convergence predicate", "predicates", pname)
+        bound[key] = pname
     if spec.controllers is not None:
         if not spec.controllers:
             raise fail("'controllers' is empty; omit it to use the default enumeration", "controllers")

@@ -27,7 +27,7 @@ from functools import cached_property
 
 import numpy as np
 
-from dedsctl.errors import UserError
+from dedsctl.errors import Position, UserError
 from dedsctl.spec.model import Spec
 from dedsctl.synthesis.controllers import (
     Composite,
@@ -223,6 +223,18 @@ class Supervisor:
         return None
 
 
+def _enabled_union(space: StateSpace, group_guards: list[tuple[Group, np.ndarray | None]],
+                   good: dict[int, np.ndarray], z: np.ndarray,
+                   extra: dict[int, np.ndarray] | None = None) -> np.ndarray:
+    """States of ``z`` where some group is enabled (and, with ``extra``, meets it in some outcome)."""
+    acc = space.const(False)
+    for g, gd in group_guards:
+        cube = good[g.effect] if extra is None else good[g.effect] & extra[g.effect]
+        en = space.broadcast(cube)
+        acc |= en if gd is None else (en & gd)
+    return acc & z
+
+
 def synthesize(spec: Spec) -> Supervisor:
     """Compute the supervisor of ``spec``; raise UserError if it is empty."""
     t0 = time.perf_counter()
@@ -253,15 +265,7 @@ def synthesize(spec: Spec) -> Supervisor:
         stay = ~domain | z  # an outcome y is fine iff it cannot occur or lies in z
         good = {e: space.forall(stay, e) for e in effects}
 
-        def enabled_union(extra: dict[int, np.ndarray] | None = None) -> np.ndarray:
-            acc = space.const(False)
-            for g, gd in group_guards:
-                cube = good[g.effect] if extra is None else good[g.effect] & extra[g.effect]
-                en = space.broadcast(cube)
-                acc |= en if gd is None else (en & gd)
-            return acc & z
-
-        has_action = enabled_union()
+        has_action = _enabled_union(space, group_guards, good, z)
         new = z & has_action
         for x in np.flatnonzero(z & ~has_action):
             removed[int(x)] = _Removal(rounds, "no-action")
@@ -269,7 +273,7 @@ def synthesize(spec: Spec) -> Supervisor:
             reach = new & marked
             while True:
                 hit = {e: space.exists(domain & reach, e) for e in effects}
-                grown = reach | (new & enabled_union(hit))
+                grown = reach | (new & _enabled_union(space, group_guards, good, z, hit))
                 if np.array_equal(grown, reach):
                     break
                 reach = grown
@@ -297,6 +301,6 @@ def synthesize(spec: Spec) -> Supervisor:
         raise UserError(
             f"the supervisor of spec {spec.name!r} is empty: no state satisfies the constraints with a safe action "
             "(try `dedsctl explain` on a state)",
-            None,
+            Position(spec.source),
         )
     return sup

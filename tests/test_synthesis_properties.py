@@ -1,0 +1,97 @@
+"""Random small specs: every figure equals an independent brute-force enumeration; invariants hold."""
+
+import numpy as np
+import pytest
+from bruteforce import brute_force
+from hypothesis import HealthCheck, given, settings
+from strategies import small_specs
+
+from dedsctl.errors import UserError
+from dedsctl.spec import spec_from_data
+from dedsctl.synthesis import synthesize
+from dedsctl.synthesis.automaton import build_automaton
+
+KEYS = ["controllers", "concurrent_controllers", "safe_controllers", "predicate_states", "admissible_states",
+        "actions", "transitions"]
+
+
+def _synth(data):
+    try:
+        return synthesize(spec_from_data(data))
+    except UserError as err:
+        assert "empty" in str(err)
+        return None
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_specs())
+def test_figures_match_brute_force(data):
+    sup = _synth(data)
+    brute = brute_force(data)
+    if sup is None:
+        assert brute.admissible == set()
+        return
+    assert {k: sup.figures[k] for k in KEYS} == brute.figures
+    assert set(sup.states) == brute.admissible
+    index = {c: i for i, c in enumerate(sup.basis.controllers)}
+    for x in sup.states:
+        ours = {tuple(index[c] for c in comp.controllers) for comp in sup.enabled(x)}
+        theirs = {tuple(ch) for ch in brute.enabled[x]}
+        # the brute force lists chains in written order over its own controller list: compare by names
+        ours_named = {tuple(sup.basis.controllers[i].name for i in ch) for ch in ours}
+        theirs_named = {
+            tuple(f"{brute.controllers[i][0]}({','.join(brute.controllers[i][1])})->{','.join(brute.controllers[i][2])}"
+                  for i in ch)
+            for ch in theirs
+        }
+        assert ours_named == theirs_named
+
+
+@settings(max_examples=100, deadline=None)
+@given(small_specs())
+def test_enabled_outcomes_stay_in_the_supervisor_and_it_is_maximal(data):
+    sup = _synth(data)
+    if sup is None:
+        return
+    adm = set(sup.states)
+    a = build_automaton(sup)
+    for acts in a.actions.values():
+        assert acts, "every supervisor state has an enabled action"
+        for act in acts:
+            assert set(act.outcomes) <= adm
+    # maximality: adding any excluded feasible safe state back breaks the invariant
+    sp = sup.space
+    candidates = np.flatnonzero(sup.domain & sup.safe & ~sup.admissible)
+    for xi in candidates:
+        bigger = set(adm) | {sp.state(int(xi))}
+        x = sp.state(int(xi))
+        # x would need an action whose outcomes all lie in `bigger` and whose guards hold at x
+        ok = False
+        for comp in sup.composites():
+            val = sp.valuation(x)
+            if any(sup.spec.guards.get(c.law) is not None and not sup.spec.guards[c.law].holds(val)
+                   for c in comp.controllers):
+                continue
+            if set(sup.outcomes(x, comp)) <= bigger:
+                ok = True
+                break
+        if sup.spec.marked_expr is None:
+            assert not ok, f"{x} could be added back"
+
+
+@pytest.mark.parametrize("depth", [1, 2, 3])
+def test_group_counts_equal_listing(quadruped, depth):
+    from tests_paths import QUADRUPED
+
+    from dedsctl.spec import load_spec
+    from dedsctl.synthesis.controllers import build_control_basis, group_composites
+
+    spec = load_spec(QUADRUPED).model_copy(update={"concurrency": depth})
+    basis = build_control_basis(spec)
+    groups = group_composites(basis, [])
+    listed: dict[int, int] = {}
+    for comp in basis.composites():
+        e = basis.effect_of(comp)
+        listed[e] = listed.get(e, 0) + 1
+    assert {g.effect: g.count for g in groups} == listed
+    assert sum(listed.values()) == basis.concurrent_count()
