@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Set-up and the two jobs of the README, on a fresh Debian machine with Python 3.11:
+#   bash run.sh main   -- install, then the main job (headless), printing where its figures are
+#   bash run.sh test   -- install, then the test suite
+# Set-up is idempotent: a virtual environment in .venv, reinstalled when pyproject.toml changes.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+setup() {
+  local py
+  py=$(command -v python3.11 || command -v python3 || true)
+  if [ -z "$py" ] || ! "$py" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
+    echo "run.sh: dedsctl needs Python 3.11 (pybullet ships wheels for 3.10/3.11 only)" >&2
+    exit 2
+  fi
+  # Figures render with Debian's graphviz when present; the pygraphviz wheel bundles Graphviz otherwise.
+  if ! command -v dot >/dev/null 2>&1 && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq graphviz) >/dev/null 2>&1 \
+      || echo "run.sh: apt-get install graphviz failed; figures will use pygraphviz's bundled Graphviz" >&2
+  fi
+  if [ ! -x .venv/bin/python ]; then
+    "$py" -m venv .venv
+  fi
+  local stamp=".venv/.dedsctl-$(sha256sum pyproject.toml | cut -c1-16)"
+  if [ ! -f "$stamp" ]; then
+    .venv/bin/python -m pip install -q --upgrade pip
+    .venv/bin/python -m pip install -q -e '.[dev]'
+    rm -f .venv/.dedsctl-* && touch "$stamp"
+  fi
+}
+
+case "${1:-}" in
+  main)
+    setup
+    out=runs/quadruped-synthesis
+    .venv/bin/dedsctl synthesize specs/quadruped.yaml --out "$out" --force
+    echo "figures: $out/supervisor.svg $out/supervisor.png"
+    ;;
+  test)
+    setup
+    .venv/bin/python -m pytest
+    ;;
+  *)
+    echo "usage: bash run.sh main|test" >&2
+    exit 2
+    ;;
+esac
