@@ -145,3 +145,15 @@ def test_bad_state_and_action(quadruped_path):
     assert r.exit_code == 2 and "unknown controller" in r.stderr
     r = run("synthesize", quadruped_path, "--out", "/tmp/never", "--states", "p1 &")
     assert r.exit_code == 2 and r.stderr.startswith("--states:1:")
+
+
+def test_svg_without_debian_graphviz_uses_pygraphviz(monkeypatch, tmp_path, quadruped):
+    """A user without root has no `dot` on PATH; the pygraphviz wheel's bundled Graphviz renders."""
+    import dedsctl.export.dot as dotmod
+    from dedsctl.synthesis.automaton import build_automaton
+
+    monkeypatch.setattr(dotmod.shutil, "which", lambda name: None)
+    out = tmp_path / "s.svg"
+    dotmod.render(dotmod.figure_dot(build_automaton(quadruped)), "svg", out)
+    svg = out.read_text()
+    assert "<svg" in svg and "10001" in svg
