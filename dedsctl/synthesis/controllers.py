@@ -20,6 +20,7 @@ import math
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 from dedsctl.errors import UserError
 from dedsctl.spec.model import Spec
@@ -91,10 +92,15 @@ class ControlBasis:
         m = len(self.controllers)
         return sum(math.perm(m, k) for k in range(1, min(self.depth, m) + 1))
 
+    @cached_property
+    def _effect(self) -> dict[Controller, int]:
+        return dict(zip(self.controllers, self.effects, strict=True))
+
     def effect_of(self, composite: Composite) -> int:
+        """The predicates a composite may change: the union of its constituents' effects."""
         mask = 0
         for c in composite.controllers:
-            mask |= self.effects[self.controllers.index(c)]
+            mask |= self._effect[c]
         return mask
 
     def composites(self) -> Iterator[Composite]:

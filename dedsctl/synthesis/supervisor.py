@@ -79,12 +79,12 @@ class Supervisor:
         return self.basis.composites()
 
     def group_of(self, composite: Composite) -> Group:
-        eff = self.basis.effect_of(composite)
-        laws = frozenset(c.law for c in composite.controllers) & frozenset(self.guard_sets)
-        for g in self.groups:
-            if g.effect == eff and g.guarded_laws == laws:
-                return g
-        raise AssertionError("every composite belongs to a group")  # pragma: no cover
+        key = (self.basis.effect_of(composite), frozenset(c.law for c in composite.controllers) & frozenset(self.guard_sets))
+        return self._group_index[key]
+
+    @cached_property
+    def _group_index(self) -> dict[tuple[int, frozenset[str]], Group]:
+        return {(g.effect, g.guarded_laws): g for g in self.groups}
 
     def _guard(self, group: Group) -> np.ndarray:
         out = self.space.const(True)
