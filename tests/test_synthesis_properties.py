@@ -1,6 +1,5 @@
 """Random small specs: every figure equals an independent brute-force enumeration; invariants hold."""
 
-import numpy as np
 import pytest
 from bruteforce import brute_force
 from hypothesis import HealthCheck, given, settings
@@ -15,18 +14,19 @@ KEYS = ["controllers", "concurrent_controllers", "safe_controllers", "predicate_
         "actions", "transitions"]
 
 
-def _synth(data):
+def _synth(data, engine="auto"):
     try:
-        return synthesize(spec_from_data(data))
+        return synthesize(spec_from_data(data), engine=engine)
     except UserError as err:
         assert "empty" in str(err)
         return None
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(small_specs())
-def test_figures_match_brute_force(data):
-    sup = _synth(data)
+@pytest.mark.parametrize("engine", ["bitset", "bdd"])
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=small_specs())
+def test_figures_match_brute_force(engine, data):
+    sup = _synth(data, engine)
     brute = brute_force(data)
     if sup is None:
         assert brute.admissible == set()
@@ -61,10 +61,8 @@ def test_enabled_outcomes_stay_in_the_supervisor_and_it_is_maximal(data):
             assert set(act.outcomes) <= adm
     # maximality: adding any excluded feasible safe state back breaks the invariant
     sp = sup.space
-    candidates = np.flatnonzero(sup.domain & sup.safe & ~sup.admissible)
-    for xi in candidates:
-        bigger = set(adm) | {sp.state(int(xi))}
-        x = sp.state(int(xi))
+    for x in sp.members(sup.domain & sup.safe & ~sup.admissible):
+        bigger = set(adm) | {x}
         # x would need an action whose outcomes all lie in `bigger` and whose guards hold at x
         ok = False
         for comp in sup.composites():

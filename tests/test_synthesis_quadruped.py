@@ -1,7 +1,5 @@
 """The quadruped's figures, derived by hand in docs/semantics.md, and the supervisor's structure."""
 
-import numpy as np
-
 from dedsctl.synthesis.automaton import build_automaton
 
 
@@ -58,4 +56,17 @@ def test_state_filter_restricts_the_automaton(quadruped):
     p5 = quadruped.space.var("p5")
     a = build_automaton(quadruped, states=p5, filter_text="p5")
     assert set(a.states) == {s for s in quadruped.states if s[4] == "1"}
-    assert np.count_nonzero(p5 & quadruped.admissible) == 8
+    assert quadruped.space.count(p5 & quadruped.admissible) == 8
+
+
+def test_bdd_engine_gives_the_same_supervisor(quadruped_path, quadruped):
+    from dedsctl.spec import load_spec
+    from dedsctl.synthesis import synthesize
+
+    bdd = synthesize(load_spec(quadruped_path), engine="bdd")
+    strip = ("engine", "seconds")
+    assert {k: v for k, v in bdd.figures.items() if k not in strip} == {
+        k: v for k, v in quadruped.figures.items() if k not in strip}
+    assert bdd.states == quadruped.states
+    for s in quadruped.states:
+        assert [c.name for c in bdd.enabled(s)] == [c.name for c in quadruped.enabled(s)]

@@ -68,12 +68,21 @@ def test_unreachable_marking_empties_the_supervisor(quad_data):
         synthesize(spec_from_data(quad_data))
 
 
-def test_too_many_predicates_is_refused_in_one_line():
+def test_beyond_bitsets_the_bdd_engine_counts_exactly():
     data = {
         "name": "big",
         "resources": {"r": [f"r{i}" for i in range(30)]},
         "laws": {"l": {"input": {"type": "r", "size": 1}, "output": {"type": "r", "size": 1, "from": "input"}}},
         "predicates": {f"p{i}": {"law": "l", "input": [f"r{i}"]} for i in range(30)},
     }
+    spec = spec_from_data(data)
     with pytest.raises(UserError, match="2\\^30 states"):
-        synthesize(spec_from_data(data))
+        synthesize(spec, engine="bitset")
+    sup = synthesize(spec)  # auto: BDDs
+    f = sup.figures
+    assert f["engine"] == "bdd"
+    assert f["admissible_states"] == 2**30
+    assert f["actions"] == 30 * 2**30 and f["transitions"] == 2 * 30 * 2**30
+    assert sup.is_admissible("0" * 30)
+    with pytest.raises(UserError, match="listing is limited"):
+        _ = sup.states

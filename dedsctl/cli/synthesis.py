@@ -48,7 +48,7 @@ def _summary(spec: Spec, sup: Supervisor) -> str:
         f"  enabled actions          {f['actions']:>12,}   ({f['mean_actions_per_state']:.1f} per state)",
         f"  transitions              {f['transitions']:>12,}   ({f['mean_outcomes_per_action']:.2f} outcomes per action)",
         f"  synthesis                {f['seconds'] * 1000:>12.1f} ms   ({f['groups']} composite groups, {f['rounds']} fixpoint rounds"
-        + (", nonblocking" if spec.marked_expr is not None else "") + ")",
+        + (", nonblocking" if spec.marked_expr is not None else "") + f", {f['engine']} engine)",
     ]
     return "\n".join(lines)
 
@@ -61,12 +61,14 @@ def _summary(spec: Spec, sup: Supervisor) -> str:
 @click.option("--states", "states_expr", metavar="EXPR", help="Figure and automaton only for states where EXPR holds.")
 @click.option("--max-edges", type=click.IntRange(min=1), help="Keep only the N heaviest edges in the figure.")
 @click.option("--force", is_flag=True, help="Overwrite files in --out.")
+@click.option("--engine", type=click.Choice(["auto", "bitset", "bdd"]), default="auto", show_default=True,
+              help="State sets as numpy bitsets or BDDs (auto: bitsets up to 16 predicates).")
 def synthesize_cmd(spec_path: Path, out_dir: Path | None, as_json: bool, states_expr: str | None,
-                   max_edges: int | None, force: bool) -> None:
+                   max_edges: int | None, force: bool, engine: str) -> None:
     """Synthesize the safe supervisor of SPEC and report its figures."""
     t0 = time.perf_counter()
     spec = load_spec(spec_path)
-    sup = synthesize(spec)
+    sup = synthesize(spec, engine=engine)
     written: list[Path] = []
     if out_dir is not None:
         names = ["automaton.json", "figures.json", "spec.yaml", "supervisor.dot", "supervisor.svg", "supervisor.png"]

@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any
 
 import networkx as nx
-import numpy as np
 
 from dedsctl.errors import Position, UserError
 from dedsctl.synthesis.controllers import Composite, Controller
+from dedsctl.synthesis.stateset import StateSet
 from dedsctl.synthesis.supervisor import Supervisor
 
 FORMAT = "dedsctl.automaton/1"
@@ -130,7 +130,7 @@ def load_automaton(path: str | Path) -> Automaton:
     return Automaton.from_json(data, file)
 
 
-def build_automaton(sup: Supervisor, states: np.ndarray | None = None, filter_text: str | None = None,
+def build_automaton(sup: Supervisor, states: StateSet | None = None, filter_text: str | None = None,
                     limit: int = MAX_TRANSITIONS) -> Automaton:
     """List the supervisor's (state, action, outcome) triples, optionally for a subset of states.
 
@@ -141,9 +141,9 @@ def build_automaton(sup: Supervisor, states: np.ndarray | None = None, filter_te
     sp = sup.space
     estimate = 0
     for g in sup.groups:
-        en = sup.enabled_set(g) & selected
-        if en.any():
-            estimate += g.count * int(en.sum()) * (1 << len(sp.axes(g.effect)))
+        k = sp.count(sup.enabled_set(g) & selected)
+        if k:
+            estimate += g.count * k * (1 << len(sp.axes(g.effect)))
     if estimate > limit:
         raise UserError(
             f"the explicit automaton would list up to {estimate:,} transitions (limit {limit:,}); "
@@ -151,8 +151,7 @@ def build_automaton(sup: Supervisor, states: np.ndarray | None = None, filter_te
         )
     index = {c: i for i, c in enumerate(sup.basis.controllers)}
     actions: dict[str, tuple[Action, ...]] = {}
-    for xi in np.flatnonzero(selected):
-        x = int(xi)
+    for x in sp.iter_members(selected):
         acts: list[Action] = []
         for g in sup.groups:
             if not sup._enabled_at(g, x):

@@ -25,8 +25,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 
-import numpy as np
-
 from dedsctl.errors import Position, UserError
 from dedsctl.spec.model import Spec
 from dedsctl.synthesis.controllers import (
@@ -36,13 +34,16 @@ from dedsctl.synthesis.controllers import (
     build_control_basis,
     group_composites,
 )
-from dedsctl.synthesis.stateset import StateSpace
+from dedsctl.synthesis.stateset import StateSet, StateSets, make_state_sets
 
 
-@dataclass
-class _Removal:
+@dataclass(frozen=True)
+class Removal:
+    """States pruned by the fixpoint beyond the constraints: in which round, and why."""
+
     round: int
     reason: str  # "no-action" or "cannot-reach-marked"
+    states: StateSet
 
 
 @dataclass
@@ -51,14 +52,14 @@ class Supervisor:
 
     spec: Spec
     basis: ControlBasis
-    space: StateSpace
+    space: StateSets
     groups: list[Group]
-    domain: np.ndarray  # states satisfying every domain constraint
-    safe: np.ndarray  # states satisfying every safety constraint
-    admissible: np.ndarray  # the supervisor's states
-    guard_sets: dict[str, np.ndarray]
-    good: dict[int, np.ndarray]  # effect mask -> per-cube "all outcomes stay admissible"
-    removed: dict[int, _Removal] = field(default_factory=dict)
+    domain: StateSet  # states satisfying every domain constraint
+    safe: StateSet  # states satisfying every safety constraint
+    admissible: StateSet  # the supervisor's states
+    guard_sets: dict[str, StateSet]
+    good: dict[int, StateSet]  # effect mask -> states whose outcomes under that effect all stay admissible
+    removed: list[Removal] = field(default_factory=list)
     rounds: int = 0
     seconds: float = 0.0
 
@@ -69,43 +70,41 @@ class Supervisor:
 
     @cached_property
     def states(self) -> list[str]:
+        """The supervisor states as vectors (refused, in one line, when there are millions)."""
         return self.space.members(self.admissible)
 
     def is_admissible(self, state: str) -> bool:
-        return bool(self.admissible[self.space.index(state)])
+        return self.space.contains(self.admissible, self.space.index(state))
 
     def composites(self) -> Iterator[Composite]:
         """All concurrent controllers of the spec (e.g. for an unsupervised run)."""
         return self.basis.composites()
 
-    def group_of(self, composite: Composite) -> Group:
-        key = (self.basis.effect_of(composite), frozenset(c.law for c in composite.controllers) & frozenset(self.guard_sets))
-        return self._group_index[key]
-
     @cached_property
     def _group_index(self) -> dict[tuple[int, frozenset[str]], Group]:
         return {(g.effect, g.guarded_laws): g for g in self.groups}
 
-    def _guard(self, group: Group) -> np.ndarray:
+    def group_of(self, composite: Composite) -> Group:
+        laws = frozenset(c.law for c in composite.controllers) & frozenset(self.guard_sets)
+        return self._group_index[(self.basis.effect_of(composite), laws)]
+
+    def _guard(self, group: Group) -> StateSet:
         out = self.space.const(True)
         for law in group.guarded_laws:
-            out &= self.guard_sets[law]
+            out = out & self.guard_sets[law]
         return out
 
-    def enabled_set(self, group: Group) -> np.ndarray:
-        """The supervisor states where the group's composites are enabled (flat)."""
-        return self.admissible & self._guard(group) & self.space.broadcast(self.good[group.effect])
-
-    def _cube_index(self, x: int, effect: int) -> tuple[int, ...]:
-        n = self.space.n
-        return tuple(0 if effect >> (n - 1 - i) & 1 else (x >> (n - 1 - i)) & 1 for i in range(n))
+    def enabled_set(self, group: Group) -> StateSet:
+        """The supervisor states where the group's composites are enabled."""
+        return self.admissible & self._guard(group) & self.good[group.effect]
 
     def _enabled_at(self, group: Group, x: int) -> bool:
-        if not self.admissible[x]:
-            return False
-        if not all(self.guard_sets[law][x] for law in group.guarded_laws):
-            return False
-        return bool(self.good[group.effect][self._cube_index(x, group.effect)])
+        sp = self.space
+        return (
+            sp.contains(self.admissible, x)
+            and all(sp.contains(self.guard_sets[law], x) for law in group.guarded_laws)
+            and sp.contains(self.good[group.effect], x)
+        )
 
     @cached_property
     def _members(self) -> dict[tuple[int, frozenset[str]], list[Composite]]:
@@ -132,6 +131,7 @@ class Supervisor:
         return self._enabled_at(self.group_of(composite), self.space.index(state))
 
     def outcome_indices(self, x: int, effect: int) -> list[int]:
+        """The domain-feasible states an action with this effect may end in from x."""
         free = [1 << (self.space.n - 1 - i) for i in self.space.axes(effect)]
         base = x & ~effect
         out = []
@@ -140,7 +140,7 @@ class Supervisor:
             for j, b in enumerate(free):
                 if k >> j & 1:
                     y |= b
-            if self.domain[y]:
+            if self.space.contains(self.domain, y):
                 out.append(y)
         return sorted(out)
 
@@ -151,31 +151,25 @@ class Supervisor:
 
     # --- figures ---------------------------------------------------------------------------------
     @cached_property
-    def figures(self) -> dict[str, int | float]:
+    def figures(self) -> dict[str, int | float | str]:
         """The paper's figures, exact, computed per group on state sets."""
         sp = self.space
-        safe_controllers = 0
-        actions = 0
-        transitions = 0
-        count_cache: dict[int, np.ndarray] = {}
+        safe_controllers = actions = transitions = 0
         for g in self.groups:
             en = self.enabled_set(g)
-            k = int(en.sum())
+            k = sp.count(en)
             if k == 0:
                 continue
             safe_controllers += g.count
             actions += g.count * k
-            if g.effect not in count_cache:
-                count_cache[g.effect] = sp.count(self.domain, g.effect)
-            per_state = np.broadcast_to(count_cache[g.effect], sp.shape).reshape(sp.size)
-            transitions += g.count * int(per_state[en].sum())
-        n_states = int(self.admissible.sum())
+            transitions += g.count * sp.count_outcomes(en, self.domain, g.effect)
+        n_states = sp.count(self.admissible)
         return {
             "predicates": sp.n,
             "controllers": len(self.basis.controllers),
             "concurrent_controllers": self.basis.concurrent_count(),
             "safe_controllers": safe_controllers,
-            "predicate_states": sp.size,
+            "predicate_states": 1 << sp.n,
             "admissible_states": n_states,
             "actions": actions,
             "transitions": transitions,
@@ -183,6 +177,7 @@ class Supervisor:
             "mean_outcomes_per_action": transitions / actions if actions else 0.0,
             "groups": len(self.groups),
             "rounds": self.rounds,
+            "engine": sp.engine,
             "seconds": self.seconds,
         }
 
@@ -190,7 +185,7 @@ class Supervisor:
     def why_excluded(self, state: str) -> str | None:
         """Why ``state`` is not a supervisor state (``None`` if it is one)."""
         x = self.space.index(state)
-        if self.admissible[x]:
+        if self.space.contains(self.admissible, x):
             return None
         val = self.space.valuation(state)
         for name, e in self.spec.domain.items():
@@ -199,11 +194,14 @@ class Supervisor:
         for name, e in self.spec.safety.items():
             if not e.holds(val):
                 return f"{state} is unsafe: safety constraint {name!r} ({e}) is false there"
-        r = self.removed.get(x)
-        if r is not None and r.reason == "cannot-reach-marked":
-            return f"{state} is blocking: no enabled actions lead to a marked state ({self.spec.marked}) (pruned in round {r.round})"
-        rnd = f" (pruned in round {r.round})" if r else ""
-        return f"{state} has no safe action: every action may end outside the supervisor or is not allowed by its guard{rnd}"
+        for r in self.removed:
+            if self.space.contains(r.states, x):
+                if r.reason == "cannot-reach-marked":
+                    return (f"{state} is blocking: no enabled actions lead to a marked state ({self.spec.marked}) "
+                            f"(pruned in round {r.round})")
+                return (f"{state} has no safe action: every action may end outside the supervisor or is not "
+                        f"allowed by its guard (pruned in round {r.round})")
+        raise AssertionError(f"{state} excluded for no recorded reason")  # pragma: no cover
 
     def why_disabled(self, state: str, composite: Composite) -> str | None:
         """Why ``composite`` is not enabled at ``state`` (``None`` if it is)."""
@@ -217,29 +215,31 @@ class Supervisor:
             if guard is not None and not guard.holds(val):
                 return f"{composite.name} is disabled at {state}: the guard of law {c.law!r} ({guard}) is false"
         for y in self.outcome_indices(x, self.basis.effect_of(composite)):
-            if not self.admissible[y]:
+            if not self.space.contains(self.admissible, y):
                 ys = self.space.state(y)
                 return f"{composite.name} is disabled at {state}: it may end in {ys}, and {self.why_excluded(ys)}"
         return None
 
 
-def _enabled_union(space: StateSpace, group_guards: list[tuple[Group, np.ndarray | None]],
-                   good: dict[int, np.ndarray], z: np.ndarray,
-                   extra: dict[int, np.ndarray] | None = None) -> np.ndarray:
-    """States of ``z`` where some group is enabled (and, with ``extra``, meets it in some outcome)."""
+def _enabled_union(space: StateSets, group_guards: list[tuple[Group, StateSet | None]],
+                   good: dict[int, StateSet], z: StateSet, hit: dict[int, StateSet] | None = None) -> StateSet:
+    """States of ``z`` where some group is enabled (and, with ``hit``, may end in the target)."""
     acc = space.const(False)
     for g, gd in group_guards:
-        cube = good[g.effect] if extra is None else good[g.effect] & extra[g.effect]
-        en = space.broadcast(cube)
-        acc |= en if gd is None else (en & gd)
+        en = good[g.effect] if hit is None else good[g.effect] & hit[g.effect]
+        acc = acc | (en if gd is None else (en & gd))
     return acc & z
 
 
-def synthesize(spec: Spec) -> Supervisor:
-    """Compute the supervisor of ``spec``; raise UserError if it is empty."""
+def synthesize(spec: Spec, engine: str = "auto") -> Supervisor:
+    """Compute the supervisor of ``spec``; raise UserError if it is empty.
+
+    ``engine`` chooses the state-set representation: ``bitset`` (numpy), ``bdd`` (dd), or
+    ``auto`` (bitsets up to 16 predicates, BDDs beyond).
+    """
     t0 = time.perf_counter()
     basis = build_control_basis(spec)
-    space = StateSpace(basis.predicates)
+    space = make_state_sets(basis.predicates, engine)
     guarded = sorted(spec.guards)
     guard_sets = {law: space.evaluate(spec.guards[law]) for law in guarded}
     groups = group_composites(basis, guarded)
@@ -248,56 +248,43 @@ def synthesize(spec: Spec) -> Supervisor:
     marked = space.evaluate(spec.marked_expr) if spec.marked_expr is not None else None
     effects = sorted({g.effect for g in groups})
 
-    def guard(g: Group) -> np.ndarray | None:
+    def guard(g: Group) -> StateSet | None:
         if not g.guarded_laws:
             return None
         out = space.const(True)
         for law in g.guarded_laws:
-            out &= guard_sets[law]
+            out = out & guard_sets[law]
         return out
 
     group_guards = [(g, guard(g)) for g in groups]
     z = domain & safe
-    removed: dict[int, _Removal] = {}
+    removed: list[Removal] = []
     rounds = 0
     while True:
         rounds += 1
         stay = ~domain | z  # an outcome y is fine iff it cannot occur or lies in z
         good = {e: space.forall(stay, e) for e in effects}
-
-        has_action = _enabled_union(space, group_guards, good, z)
-        new = z & has_action
-        for x in np.flatnonzero(z & ~has_action):
-            removed[int(x)] = _Removal(rounds, "no-action")
+        new = z & _enabled_union(space, group_guards, good, z)
+        if not space.equal(new, z):
+            removed.append(Removal(rounds, "no-action", z & ~new))
         if marked is not None:
             reach = new & marked
             while True:
                 hit = {e: space.exists(domain & reach, e) for e in effects}
                 grown = reach | (new & _enabled_union(space, group_guards, good, z, hit))
-                if np.array_equal(grown, reach):
+                if space.equal(grown, reach):
                     break
                 reach = grown
-            for x in np.flatnonzero(new & ~reach):
-                removed[int(x)] = _Removal(rounds, "cannot-reach-marked")
+            if not space.equal(reach, new):
+                removed.append(Removal(rounds, "cannot-reach-marked", new & ~reach))
             new = reach
-        if np.array_equal(new, z):
+        if space.equal(new, z):
             break
         z = new
-    sup = Supervisor(
-        spec=spec,
-        basis=basis,
-        space=space,
-        groups=groups,
-        domain=domain,
-        safe=safe,
-        admissible=z,
-        guard_sets=guard_sets,
-        good=good,
-        removed=removed,
-        rounds=rounds,
-    )
+    sup = Supervisor(spec=spec, basis=basis, space=space, groups=groups, domain=domain, safe=safe,
+                     admissible=z, guard_sets=guard_sets, good=good, removed=removed, rounds=rounds)
     sup.seconds = time.perf_counter() - t0
-    if not z.any():
+    if space.is_empty(z):
         raise UserError(
             f"the supervisor of spec {spec.name!r} is empty: no state satisfies the constraints with a safe action "
             "(try `dedsctl explain` on a state)",

@@ -1,0 +1,147 @@
+"""Benchmark of on-line learning: wall time per 100 transitions, activations/s, peak memory.
+
+    python benchmarks/learn.py                    # learner overhead + the PyBullet quadruped
+    python benchmarks/learn.py --steps 300        # more real transitions
+    python benchmarks/learn.py --no-real          # learner overhead only (no simulator)
+    python benchmarks/learn.py --experiment       # also time `dedsctl learn --trials 10 --jobs 2`
+
+Two parts, so one can tell where time goes:
+
+1. *learner overhead*: the quadruped's real supervisor with the tests' fake backend
+   (tests/learning_fake.py: a stochastic table lookup, ~µs per step), supervised
+   (≈60 actions per state) and unsupervised (1885); this is the cost of choosing,
+   updating and checkpointing, independent of physics;
+2. *real backend*: the same learner on the PyBullet quadruped (DIRECT mode), when
+   the backend imports.
+
+Peak memory is the process's maximum resident set size (ru_maxrss), printed after
+each part; the learner's own Python allocations are measured with tracemalloc.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))  # the fake backend lives with the tests, not in the product
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _learner(backend, sup, supervised: bool, steps: int):
+    from dedsctl.learning import ActionSpace, Learner, LearnerConfig, get_task
+
+    cfg = LearnerConfig(steps=steps, supervised=supervised,
+                        schedule={"decay_steps": max(1, steps // 2), "explore_until": None})
+    return Learner(backend, ActionSpace(sup, supervised=supervised), get_task("turn-ccw"), cfg)
+
+
+def overhead(sup, steps: int) -> None:
+    from learning_fake import SupervisorFakeBackend
+
+    from dedsctl.learning import run as runmod
+
+    print("learner overhead (fake backend, quadruped supervisor)")
+    for supervised in (True, False):
+        lr = _learner(SupervisorFakeBackend(sup), sup, supervised, steps)
+        tracemalloc.start()
+        t0 = time.perf_counter()
+        lr.run()
+        dt = time.perf_counter() - t0
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        with tempfile.TemporaryDirectory() as d:
+            t1 = time.perf_counter()
+            runmod.checkpoint(Path(d), lr)
+            ck = time.perf_counter() - t1
+            size = (Path(d) / "checkpoint.json").stat().st_size
+        fake = sum(r["wall_time"] for r in lr.records)
+        print(f"  {'supervised  ' if supervised else 'unsupervised'}: {steps} steps in {dt:.2f} s "
+              f"= {1e3 * (dt - fake) / steps:.3f} ms/step learner (+{1e3 * fake / steps:.3f} ms fake backend); "
+              f"{steps / dt:.0f} steps/s; learner peak {peak / 2**20:.1f} MiB; "
+              f"checkpoint {ck * 1e3:.0f} ms, {size / 1e3:.0f} kB")
+    print(f"  peak RSS so far {_rss_mb():.0f} MiB")
+
+
+def real(sup, steps: int, supervised: bool) -> None:
+    try:
+        from dedsctl.backends.pybullet import make_backend
+    except ImportError as err:
+        print(f"real backend: not available ({err})")
+        return
+    t0 = time.perf_counter()
+    be = make_backend(robot="quadruped", spec=sup.spec, seed=0, gui=False)
+    t_make = time.perf_counter() - t0
+    lr = _learner(be, sup, supervised, steps)
+    try:
+        t0 = time.perf_counter()
+        lr.run()
+        dt = time.perf_counter() - t0
+    finally:
+        be.close()
+    recs = lr.records
+    ctrl = 0
+    for r in recs:
+        ctrl += len(lr.actions.composite(r["action"]).controllers)
+    sim = sum(r["sim_steps"] for r in recs)
+    backend_t = sum(r["wall_time"] for r in recs)
+    print(f"real backend (PyBullet DIRECT, {'supervised' if supervised else 'no supervisor'}; "
+          f"make_backend {t_make:.2f} s)")
+    print(f"  {len(recs)} transitions in {dt:.1f} s: {100 * dt / len(recs):.2f} s per 100 transitions "
+          f"({100 * backend_t / len(recs):.2f} s in backend.execute)")
+    print(f"  {len(recs) / dt:.2f} actions/s, {ctrl / dt:.2f} controller activations/s "
+          f"({ctrl / len(recs):.2f} controllers per action), {sim / dt:.0f} sim steps/s, "
+          f"{sim / len(recs):.0f} sim steps per transition")
+    print(f"  safety violations {sum(r['safety_violation'] for r in recs)}, falls {sum(r.get('fell', False) for r in recs)}, "
+          f"timeouts {sum(not r['converged'] for r in recs)}; mean yaw {sum(r['yaw_change'] for r in recs) / len(recs):+.3f} rad/step")
+    print(f"  peak RSS {_rss_mb():.0f} MiB")
+
+
+def experiment(trials: int, jobs: int, steps: int | None) -> None:
+    with tempfile.TemporaryDirectory() as d:
+        cmd = [str(Path(sys.executable).parent / "dedsctl"), "learn", "--robot", "quadruped", "--trials", str(trials),
+               "--jobs", str(jobs), "--out", str(Path(d) / "trials"), "-q"]
+        if steps:
+            cmd += ["--steps", str(steps)]
+        t0 = time.perf_counter()
+        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        dt = time.perf_counter() - t0
+    print(f"experiment: {' '.join(cmd[1:])}: {dt:.0f} s wall (exit {res.returncode})")
+    print(res.stdout)
+    if res.returncode:
+        print(res.stderr[-2000:])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=100, help="real-backend transitions")
+    ap.add_argument("--overhead-steps", type=int, default=2000)
+    ap.add_argument("--no-real", action="store_true")
+    ap.add_argument("--no-supervisor", action="store_true", help="real backend without the supervisor")
+    ap.add_argument("--experiment", action="store_true", help="time the 10-trial experiment")
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--experiment-steps", type=int, default=None)
+    args = ap.parse_args()
+    from dedsctl.spec import load_spec
+    from dedsctl.synthesis import synthesize
+
+    sup = synthesize(load_spec(ROOT / "specs" / "quadruped.yaml"))
+    overhead(sup, args.overhead_steps)
+    if not args.no_real:
+        real(sup, args.steps, not args.no_supervisor)
+    if args.experiment:
+        experiment(args.trials, args.jobs, args.experiment_steps)
+
+
+if __name__ == "__main__":
+    main()
