@@ -36,20 +36,25 @@ def _state_filter(sup_predicates: tuple[str, ...], text: str | None, space) -> o
     return space.evaluate(expr)
 
 
-def _summary(spec: Spec, sup: Supervisor) -> str:
+def _summary(spec: Spec, sup: Supervisor, elapsed: float) -> str:
     f = sup.figures
-    lines = [
-        f"spec {spec.name} ({spec.source}): {f['predicates']} predicates ({', '.join(sup.predicates)}), concurrency {spec.concurrency}",
-        f"  controllers              {f['controllers']:>12,}",
-        f"  concurrent controllers   {f['concurrent_controllers']:>12,}",
-        f"  safe controllers         {f['safe_controllers']:>12,}",
-        f"  predicate states         {f['predicate_states']:>12,}",
-        f"  supervisor states        {f['admissible_states']:>12,}",
-        f"  enabled actions          {f['actions']:>12,}   ({f['mean_actions_per_state']:.1f} per state)",
-        f"  transitions              {f['transitions']:>12,}   ({f['mean_outcomes_per_action']:.2f} outcomes per action)",
-        f"  synthesis                {f['seconds'] * 1000:>12.1f} ms   ({f['groups']} composite groups, {f['rounds']} fixpoint rounds"
-        + (", nonblocking" if spec.marked_expr is not None else "") + f", {f['engine']} engine)",
+    rows = [
+        ("controllers", f["controllers"], ""),
+        ("concurrent controllers", f["concurrent_controllers"], ""),
+        ("safe controllers", f["safe_controllers"], ""),
+        ("predicate states", f["predicate_states"], ""),
+        ("supervisor states", f["admissible_states"], ""),
+        ("enabled actions", f["actions"], f"({f['mean_actions_per_state']:.1f} per state)"),
+        ("transitions", f["transitions"], f"({f['mean_outcomes_per_action']:.2f} outcomes per action)"),
     ]
+    width = max(12, *(len(f"{v:,}") for _, v, _ in rows))
+    head = (f"spec {spec.name} ({spec.source}): {f['predicates']} predicates ({', '.join(sup.predicates)}), "
+            f"concurrency {spec.concurrency}")
+    lines = [head] + [f"  {name:<24} {value:>{width},}   {note}".rstrip() for name, value, note in rows]
+    mode = ", nonblocking" if spec.marked_expr is not None else ""
+    lines.append(f"  {'synthesis':<24} {f['seconds'] * 1000:>{width}.1f} ms   ({f['groups']} composite groups, "
+                 f"{f['rounds']} fixpoint rounds{mode}, {f['engine']} engine)")
+    lines.append(f"  {'total':<24} {elapsed * 1000:>{width}.1f} ms")
     return "\n".join(lines)
 
 
@@ -101,8 +106,7 @@ def synthesize_cmd(spec_path: Path, out_dir: Path | None, as_json: bool, states_
             out["out"] = str(out_dir)
         click.echo(json.dumps(out))
         return
-    click.echo(_summary(spec, sup))
-    click.echo(f"  total                    {elapsed * 1000:>12.1f} ms")
+    click.echo(_summary(spec, sup, elapsed))
     if written:
         click.echo(f"wrote {out_dir}/: " + ", ".join(p.name for p in written))
 
