@@ -63,10 +63,17 @@ def test_synthesize_out_writes_loadable_automaton_and_figures(tmp_path, quadrupe
     assert again.exit_code == 2 and "--force" in again.stderr
     assert run("synthesize", quadruped_path, "--out", out, "--force").exit_code == 0
     # export from the written automaton
-    for fmt, magic in (("faudes", "<Generator"), ("dot", "digraph")):
+    for fmt, magic in (("faudes", "<Generator"), ("dot", "digraph"), ("svg", "<svg"), ("json", "dedsctl.automaton")):
         r = run("export", out / "automaton.json", "--format", fmt, "-o", tmp_path / f"x.{fmt}")
         assert r.exit_code == 0, r.output
         assert magic in (tmp_path / f"x.{fmt}").read_text()
+    r = run("export", out / "automaton.json", "--format", "png", "-o", tmp_path / "x.png", "--states", "p2 & !p5")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "x.png").read_bytes()[:4] == b"\x89PNG"
+    r = run("export", out / "automaton.json", "--format", "dot", "-o", tmp_path / "x.dot")
+    assert r.exit_code == 2 and "--force" in r.stderr
+    r = run("export", tmp_path / "x.dot", "--format", "svg")
+    assert r.exit_code == 2 and "malformed JSON" in r.stderr
 
 
 def test_states_filter_and_max_edges(tmp_path, quadruped_path):

@@ -156,11 +156,15 @@ def schema_cmd() -> None:
 @click.argument("automaton_path", metavar="AUTOMATON", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--format", "fmt", required=True, type=click.Choice(["dot", "svg", "png", "json", "faudes"]))
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="Default: beside AUTOMATON.")
+@click.option("--states", "states_expr", metavar="EXPR", help="Only the states where EXPR holds.")
 @click.option("--max-edges", type=click.IntRange(min=1), help="Keep only the N heaviest edges in a figure.")
 @click.option("--force", is_flag=True, help="Overwrite the output file.")
-def export_cmd(automaton_path: Path, fmt: str, output: Path | None, max_edges: int | None, force: bool) -> None:
+def export_cmd(automaton_path: Path, fmt: str, output: Path | None, states_expr: str | None,
+               max_edges: int | None, force: bool) -> None:
     """Export an automaton written by `synthesize --out` as a figure, JSON or libFAUDES .gen."""
     automaton: Automaton = load_automaton(automaton_path)
+    if states_expr is not None:
+        automaton = automaton.restricted(states_expr)
     suffix = {"faudes": ".gen"}.get(fmt, f".{fmt}")
     if output is None:
         output = automaton_path.with_suffix(suffix)

@@ -1,0 +1,70 @@
+"""n-fold prioritized ("subject-to") composition of controllers (Hart et al. eq. 2).
+
+``c_inf ◁ c_sup`` executes the inferior controller only in the nullspace of the
+superior one::
+
+    dtau = J_sup# ds_sup + (I - J_sup# J_sup) J_inf# ds_inf
+
+For n controllers we use the recursive form (Siciliano & Slotine 1991): term k is
+solved for the residual of its task after the increments of terms 1..k-1, through
+its Jacobian restricted to the common nullspace of the superiors,
+``dtau_k = (J_k N_{k-1})# (ds_k - J_k dtau_{<k})``, ``N_k = N_{k-1} - (J_k N_{k-1})# (J_k N_{k-1})``.
+For two terms with exact pseudoinverses it equals eq. 2 except that the inferior
+task is also corrected for the superior's side effect, which only helps it; the
+superior's increment is untouched either way, because every inferior increment
+lies in the superior's nullspace (``J_sup N = 0``).  The tests check that the
+inferior term changes the superior potential only to second order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dedsctl.control.controller import TaskTerm
+from dedsctl.control.pinv import damped_pinv
+
+Array = NDArray[np.float64]
+
+
+def nullspace_projector(jac: Array, lam: float = 0.0) -> Array:
+    """``I - J# J``: maps any increment to one that leaves ``J @ x`` unchanged."""
+    jac = np.atleast_2d(jac)
+    n = jac.shape[1]
+    return np.eye(n) - damped_pinv(jac, lam) @ jac
+
+
+def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol: float = 1e-9) -> Array:
+    """Combine ``terms`` (primary first) into one reference increment by nullspace projection.
+
+    The projector is updated with the *exact* pseudoinverse so that inferior terms are
+    confined to the superiors' nullspace even when ``lam > 0`` damps the task solution.
+    """
+    if not terms:
+        raise ValueError("no task terms to compose")
+    n = np.atleast_2d(terms[0].jacobian).shape[1]
+    dtau = np.zeros(n)
+    proj = np.eye(n)
+    for term in terms:
+        jac = np.atleast_2d(term.jacobian)
+        if jac.shape[1] != n:
+            raise ValueError(f"task Jacobian has {jac.shape[1]} columns, expected {n}")
+        jn = jac @ proj
+        if np.max(np.abs(jn), initial=0.0) < null_tol:
+            continue  # no freedom left for this term
+        residual = np.asarray(term.dsigma, dtype=float) - jac @ dtau
+        dtau = dtau + proj @ (damped_pinv(jn, lam) @ residual)
+        proj = proj - np.linalg.pinv(jn, rcond=1e-8) @ jn
+        proj = 0.5 * (proj + proj.T)  # keep it a symmetric projector against round-off
+    return dtau
+
+
+def eq2_increment(sup: TaskTerm, inf: TaskTerm, lam: float = 0.0) -> Array:
+    """Literal two-controller form of eq. 2 (kept for tests and documentation)."""
+    js = np.atleast_2d(sup.jacobian)
+    js_pinv = damped_pinv(js, lam)
+    return js_pinv @ sup.dsigma + (np.eye(js.shape[1]) - js_pinv @ js) @ (
+        damped_pinv(inf.jacobian, lam) @ inf.dsigma
+    )

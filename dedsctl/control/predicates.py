@@ -1,0 +1,93 @@
+"""Convergence predicates p(phi, phidot) in {X, -, 0, 1} (Hart et al. section III-B).
+
+``X`` -- not yet evaluated (no samples); ``-`` -- the controller has no reference
+(no target in the feedback signal, e.g. a degenerate support triangle); ``0`` -- phi
+is still descending, ``phidot < eps``; ``1`` -- converged, ``phidot >= eps`` with
+``eps`` a small negative constant.  Binary specs read ``1`` as true.
+
+phidot is not differenced step to step: contact forces and hence any potential
+computed from the simulated state chatter at the physics rate.  The monitor fits a
+least-squares slope to phi over a sliding time window, which is the derivative of the
+best linear model of the window and rejects zero-mean chatter.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from enum import StrEnum
+
+import numpy as np
+
+
+class PredicateValue(StrEnum):
+    UNKNOWN = "X"
+    NO_REFERENCE = "-"
+    DESCENDING = "0"
+    CONVERGED = "1"
+
+    def as_bool(self) -> bool:
+        """Binary reading used by specs such as the quadruped's: only ``1`` is true."""
+        return self is PredicateValue.CONVERGED
+
+
+def convergence_predicate(phidot: float | None, eps: float, has_reference: bool = True) -> PredicateValue:
+    """The four-valued predicate from a (filtered) phidot; ``None`` means not evaluated."""
+    if not has_reference:
+        return PredicateValue.NO_REFERENCE
+    if phidot is None or not np.isfinite(phidot):
+        return PredicateValue.UNKNOWN
+    return PredicateValue.DESCENDING if phidot < eps else PredicateValue.CONVERGED
+
+
+class ConvergenceMonitor:
+    """Windowed estimate of phidot and the resulting predicate for one controller.
+
+    ``window`` is the time span (s) of the slope fit; the predicate is ``X`` until the
+    window holds at least ``min_samples`` samples spanning ``0.8 * window``.
+    """
+
+    def __init__(self, eps: float, window: float, min_samples: int = 4) -> None:
+        if eps > 0:
+            raise ValueError("eps must be a small negative (or zero) constant")
+        self.eps = eps
+        self.window = window
+        self.min_samples = min_samples
+        self._t: deque[float] = deque()
+        self._phi: deque[float] = deque()
+        self.has_reference = True
+
+    def reset(self) -> None:
+        self._t.clear()
+        self._phi.clear()
+        self.has_reference = True
+
+    def add(self, t: float, phi: float | None) -> None:
+        """Record phi at time t; ``None`` marks a tick without reference."""
+        if phi is None or not np.isfinite(phi):
+            self.has_reference = False
+            return
+        self.has_reference = True
+        self._t.append(t)
+        self._phi.append(float(phi))
+        while self._t and self._t[0] < t - self.window:
+            self._t.popleft()
+            self._phi.popleft()
+
+    @property
+    def phi(self) -> float | None:
+        return self._phi[-1] if self._phi else None
+
+    def phidot(self) -> float | None:
+        """Least-squares slope of phi over the window, or None if the window is not full."""
+        if len(self._t) < self.min_samples or self._t[-1] - self._t[0] < 0.8 * self.window:
+            return None
+        t = np.asarray(self._t)
+        p = np.asarray(self._phi)
+        tc = t - t.mean()
+        denom = float(tc @ tc)
+        if denom <= 0.0:
+            return None
+        return float(tc @ (p - p.mean()) / denom)
+
+    def predicate(self) -> PredicateValue:
+        return convergence_predicate(self.phidot(), self.eps, self.has_reference)

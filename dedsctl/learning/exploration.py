@@ -1,0 +1,53 @@
+"""The exploration schedule: ε-greedy, from 100 % down to a floor, then an evaluation phase.
+
+The paper (Section 6) starts with purely random actions, reduces exploration
+"incrementally" to a 10 % minimum, holds that minimum until step 1000 "to allow the
+system to visit different parts of the predicate space even after a locally optimal
+gait pattern is found", and then turns exploration off to measure the learned gait.
+Every number here is configurable because other robots and tasks need other ones;
+the defaults are the paper's.  How fast ε decays is not stated in the paper: we
+decay geometrically to the floor over ``decay_steps`` (fast early, when random
+actions teach the most, slow later), and offer a linear decay too.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class EpsilonSchedule(BaseModel):
+    """ε(t) for step t = 0, 1, …; ε = 0 from ``explore_until`` on (the evaluation phase)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    start: float = Field(1.0, ge=0.0, le=1.0, description="ε at step 0 (1.0: purely random actions)")
+    floor: float = Field(0.1, ge=0.0, le=1.0, description="minimum ε held until explore_until")
+    decay_steps: int = Field(500, ge=0, description="steps from start to floor")
+    kind: Literal["exponential", "linear"] = "exponential"
+    explore_until: int | None = Field(
+        1000, ge=0, description="first step of the evaluation phase (ε = 0); None: never stop exploring"
+    )
+
+    @model_validator(mode="after")
+    def _floor_below_start(self) -> EpsilonSchedule:
+        if self.floor > self.start:
+            raise ValueError(f"the ε floor ({self.floor}) is above the start value ({self.start})")
+        return self
+
+    def in_evaluation(self, step: int) -> bool:
+        return self.explore_until is not None and step >= self.explore_until
+
+    def epsilon(self, step: int) -> float:
+        """Exploration probability at step ``step`` (0-based)."""
+        if self.in_evaluation(step):
+            return 0.0
+        if self.decay_steps == 0 or step >= self.decay_steps:
+            return self.floor
+        frac = step / self.decay_steps
+        if self.kind == "linear":
+            return self.start + (self.floor - self.start) * frac
+        if self.floor == 0.0 or self.start == 0.0:  # geometric decay to 0 is undefined; fall back to linear
+            return self.start * (1.0 - frac)
+        return self.start * (self.floor / self.start) ** frac

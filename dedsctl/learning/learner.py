@@ -1,0 +1,246 @@
+"""The on-line learner: ε-greedy Q-learning over supervisor-enabled actions on a backend.
+
+One step (paper, Sections 5.2 and 6):
+
+1. in the current predicate state x choose an action a among those the supervisor
+   enables at x (all concurrent controllers with ``supervised=False``): with
+   probability ε a uniformly random one, otherwise argmax_a Q(x, a);
+2. the backend executes a until its convergence event and observes y, the yaw
+   change and the posture;
+3. r = task reward; if y is not a supervisor state, or the backend reports a fall
+   (``diagnostics["fell"]``), that is a *safety violation*: counted, never hidden,
+   and (by default) the episode ends -- y is terminal (max_b Q(y, b) = 0) and the
+   robot is reset;
+4. Q(x, a, y) and the counts are updated (:meth:`TransitionModel.update`).
+
+In the evaluation phase (ε = 0) the greedy policy is *frozen* at its first step,
+so the phase measures one fixed policy as in the paper's Fig. 5 (right); the
+counts and values keep being updated, which does not change the actions taken.
+
+The learner's whole state (model, RNG, step records, frozen policy) round-trips
+through :meth:`Learner.state_dict`, which is what checkpoints store.  The robot's
+physical state cannot be checkpointed: a resumed run resets the robot to its
+initial stable posture and carries on learning from the checkpoint's counts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from dedsctl.backends.base import Backend, StepResult
+from dedsctl.learning.actions import ActionSpace
+from dedsctl.learning.exploration import EpsilonSchedule
+from dedsctl.learning.model import MEASUREMENTS, TransitionModel
+from dedsctl.learning.tasks import Task
+
+StepCallback = Callable[["Learner", dict[str, Any]], None]
+
+
+class LearnerConfig(BaseModel):
+    """Every learning parameter (stored in ``config.json`` so a run can be repeated)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    steps: int = Field(1500, ge=1, description="total transitions, learning plus evaluation")
+    seed: int = Field(0, ge=0)
+    alpha: float = Field(0.2, gt=0.0, le=1.0, description="learning rate α")
+    alpha_visits: bool = Field(
+        True, description="step size max(α, 1/n(x,a,y)): a triple's first observation sets its value to the target"
+    )
+    gamma: float = Field(0.9, ge=0.0, lt=1.0, description="discount factor γ")
+    q_init: float = Field(0.0, description="value of untried actions")
+    schedule: EpsilonSchedule = Field(default_factory=EpsilonSchedule)
+    supervised: bool = True
+    reset_on_violation: bool = Field(True, description="end the episode and reset the robot after an unsafe state")
+    checkpoint_every: int = Field(100, ge=1)
+    window: int = Field(50, ge=1, description="moving-average window of the learning curve (steps)")
+
+
+class Learner:
+    """Runs steps on a backend and keeps the model, the RNG and the per-step records."""
+
+    def __init__(
+        self,
+        backend: Backend,
+        actions: ActionSpace,
+        task: Task,
+        config: LearnerConfig,
+        model: TransitionModel | None = None,
+    ) -> None:
+        self.backend = backend
+        self.actions = actions
+        self.task = task
+        self.config = config
+        self.model = model if model is not None else TransitionModel(actions.predicates, config.q_init)
+        self.rng = np.random.default_rng(config.seed)
+        self.step_index = 0
+        self.records: list[dict[str, Any]] = []
+        self.frozen_policy: dict[str, str] | None = None
+        self.state: str | None = None
+        self.start_state: str | None = None
+        self.resets = 0
+        self.resumes: list[int] = []
+
+    # ------------------------------------------------------------------ robot episodes
+    def _reset_seed(self) -> int:
+        """Deterministic per (seed, step), so a resumed run resets the way a fresh one would."""
+        if self.step_index == 0:
+            return self.config.seed
+        return (self.config.seed * 1_000_003 + self.step_index) % (2**31)
+
+    def begin(self) -> str:
+        """Reset the robot (fresh start or resume) and observe the initial state."""
+        for _ in range(10):
+            obs = self.backend.reset(seed=self._reset_seed())
+            if self.actions.names(obs.state):
+                break
+        else:
+            raise RuntimeError(f"the backend keeps resetting into {obs.state}, where no action is offered")
+        self.state = obs.state
+        if self.start_state is None:
+            self.start_state = obs.state
+        return obs.state
+
+    # ------------------------------------------------------------------ policy
+    def greedy_action(self, x: str) -> str | None:
+        """Deterministic greedy choice (ties: tried before untried, then by name) for reports and freezing."""
+        names = self.actions.names(x)
+        if not names:
+            return None
+        tried = self.model.tried(x)
+        return max(names, key=lambda a: (self.model.q(x, a), a in tried, a))
+
+    def policy(self) -> dict[str, str]:
+        """The policy to report: the frozen evaluation policy if there is one, else the greedy one."""
+        states = set(self.model.states()) | set(self.actions.supervisor.states)
+        pol = dict(self.frozen_policy or {})
+        for s in sorted(states):
+            if s not in pol:
+                a = self.greedy_action(s)
+                if a is not None:
+                    pol[s] = a
+        return pol
+
+    def choose(self, x: str, epsilon: float, evaluating: bool) -> tuple[str, bool]:
+        """(action, explored?) in state x."""
+        names = self.actions.names(x)
+        if evaluating:
+            if self.frozen_policy is None:
+                self.frozen_policy = {}
+                for s in sorted(set(self.model.states()) | set(self.actions.supervisor.states)):
+                    a = self.greedy_action(s)
+                    if a is not None:
+                        self.frozen_policy[s] = a
+            if x not in self.frozen_policy:
+                self.frozen_policy[x] = self.greedy_action(x)  # type: ignore[assignment]
+            return self.frozen_policy[x], False
+        if epsilon > 0.0 and self.rng.random() < epsilon:
+            return names[int(self.rng.integers(len(names)))], True
+        return self.model.greedy(x, names, self.rng), False
+
+    # ------------------------------------------------------------------ one step
+    def step(self) -> dict[str, Any]:
+        """Choose, execute, learn; returns the step record (also appended to ``records``)."""
+        if self.state is None:
+            self.begin()
+        assert self.state is not None
+        t = self.step_index
+        sched = self.config.schedule
+        eps = sched.epsilon(t)
+        evaluating = sched.in_evaluation(t)
+        x = self.state
+        a, explored = self.choose(x, eps, evaluating)
+        res: StepResult = self.backend.execute(self.actions.composite(a))
+        x_obs, y = res.state, res.next_state
+        r = float(self.task.reward(res))
+        # A fall is a violation even if the predicates happen to read as a supervisor state
+        # (the backend knows from body height and tilt); the robot must then be reset.
+        fell = bool(res.diagnostics.get("fell", False)) if res.diagnostics else False
+        violation = fell or not self.actions.is_safe(y)
+        terminal = fell or (violation and self.config.reset_on_violation) or not self.actions.names(y)
+        next_value = 0.0 if terminal else self.model.max_q(y, self.actions.names(y))
+        meas = {k: float(getattr(res, k)) for k in MEASUREMENTS}
+        self.model.update(
+            x_obs, a, y, r, next_value, self.config.alpha, self.config.gamma, meas, self.config.alpha_visits
+        )
+        rec: dict[str, Any] = {
+            "step": t,
+            "state": x_obs,
+            "action": a,
+            "next_state": y,
+            "reward": r,
+            "epsilon": eps,
+            "explored": explored,
+            "evaluation": evaluating,
+            "yaw_change": res.yaw_change,
+            "body_height": res.body_height,
+            "tilt": res.tilt,
+            "converged": res.converged,
+            "sim_steps": res.sim_steps,
+            "wall_time": res.wall_time,
+            "safety_violation": violation,
+            "fell": fell,
+        }
+        if x_obs != x:
+            rec["expected_state"] = x  # the backend observed something else at activation time
+        # Record first, reset after: an interrupt during the reset leaves a consistent state
+        # (state None makes the next step reset again).
+        if terminal:
+            rec["reset"] = True
+            self.resets += 1
+        self.records.append(rec)
+        self.step_index += 1
+        self.state = None if terminal else y
+        if terminal:
+            self.begin()
+        return rec
+
+    def run(
+        self,
+        until: int | None = None,
+        on_step: StepCallback | None = None,
+        on_checkpoint: Callable[[Learner], None] | None = None,
+    ) -> None:
+        """Step until ``until`` (default: ``config.steps``), checkpointing every N steps."""
+        end = self.config.steps if until is None else until
+        every = self.config.checkpoint_every
+        while self.step_index < end:
+            rec = self.step()
+            if on_step is not None:
+                on_step(self, rec)
+            if on_checkpoint is not None and self.step_index % every == 0:
+                on_checkpoint(self)
+
+    def moving_average(self) -> float:
+        """Mean reward over the last ``window`` steps (the progress bar's rad/step)."""
+        tail = self.records[-self.config.window :]
+        return float(np.mean([r["reward"] for r in tail])) if tail else 0.0
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "step_index": self.step_index,
+            "model": self.model.to_dict(),
+            "rng": self.rng.bit_generator.state,
+            "records": self.records,
+            "frozen_policy": self.frozen_policy,
+            "start_state": self.start_state,
+            "resets": self.resets,
+            "resumes": self.resumes,
+        }
+
+    def load_state_dict(self, data: Mapping[str, Any]) -> None:
+        self.step_index = int(data["step_index"])
+        self.model = TransitionModel.from_dict(data["model"])
+        self.rng = np.random.default_rng()
+        self.rng.bit_generator.state = data["rng"]
+        self.records = list(data["records"])
+        self.frozen_policy = dict(data["frozen_policy"]) if data.get("frozen_policy") is not None else None
+        self.start_state = data.get("start_state")
+        self.resets = int(data.get("resets", 0))
+        self.resumes = list(data.get("resumes", []))
+        self.state = None  # the robot must be reset: physics state is not checkpointed

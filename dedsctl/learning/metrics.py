@@ -1,0 +1,138 @@
+"""From per-step records and the learnt model to the figures the paper reports.
+
+The paper's figures for the quadruped (Section 6): 0.36 ± 0.02 rad/step after
+learning, a central cycle with transition probabilities above 98 %, no unsafe
+state ever entered, and about 70 % of the model's transitions never occurring.
+:func:`summarize` computes our counterparts, each with a precise definition:
+
+* ``eval_rad_per_step``: mean task reward per step over the evaluation phase
+  (ε = 0, frozen policy) -- rad/step in the task's turning direction;
+* ``steps_to_90pct``: the first step at which the moving average of the reward
+  reaches 90 % of ``eval_rad_per_step``;
+* ``safety_violations``: steps that ended outside the supervisor's states or in a fall;
+* ``unobserved_transition_fraction``: of the supervisor's (state, enabled action,
+  outcome) triples, the fraction never observed.  This depends on how long one
+  explores (1000 steps cannot visit 5648 triples), so we also report
+  ``unobserved_outcome_fraction_tried``: over the (state, action) pairs actually
+  tried, the fraction of the outcomes the supervisor predicts that never
+  happened -- the closer reading of the paper's "transitions that never occur";
+* ``policy_rad_per_step_on_model`` / ``best_rad_per_step_on_model``: the long-run
+  rate of the learned policy and of the value-iteration policy on the learnt
+  model, and their ratio.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from dedsctl.learning.actions import ActionSpace
+from dedsctl.learning.analysis import central_cycle, policy_chain
+from dedsctl.learning.model import TransitionModel
+from dedsctl.learning.value_iteration import value_iteration
+
+#: Discount used for the reference "best cycle" policy (close to 1: near average-reward optimal).
+REFERENCE_GAMMA = 0.99
+
+
+def moving_average(values: Sequence[float], window: int) -> np.ndarray:
+    """Trailing moving average (shorter windows at the start)."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return v
+    c = np.cumsum(np.insert(v, 0, 0.0))
+    idx = np.arange(1, v.size + 1)
+    lo = np.maximum(0, idx - window)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+def steps_to_fraction(rewards: Sequence[float], target: float, window: int, fraction: float = 0.9) -> int | None:
+    """First step count (1-based) at which the moving average reaches ``fraction·target``."""
+    if target <= 0 or not rewards:
+        return None
+    ma = moving_average(rewards, window)
+    hit = np.nonzero(ma >= fraction * target)[0]
+    # require a full window so that one lucky first step does not count
+    hit = hit[hit >= min(window, len(rewards)) - 1]
+    return int(hit[0]) + 1 if hit.size else None
+
+
+def summarize(
+    records: Sequence[dict[str, Any]],
+    model: TransitionModel,
+    actions: ActionSpace,
+    policy: dict[str, str],
+    start_state: str | None,
+    window: int,
+    supervisor_triples: set[tuple[str, str, str]] | None = None,
+) -> dict[str, Any]:
+    """The run's summary (``metrics.json["summary"]``)."""
+    rewards = [r["reward"] for r in records]
+    ev = [r for r in records if r.get("evaluation")]
+    eval_rate = float(np.mean([r["reward"] for r in ev])) if ev else None
+    out: dict[str, Any] = {
+        "steps": len(records),
+        "learning_steps": len(records) - len(ev),
+        "evaluation_steps": len(ev),
+        "eval_rad_per_step": eval_rate,
+        "eval_rad_per_step_std": float(np.std([r["reward"] for r in ev])) if ev else None,
+        "eval_yaw_per_step": float(np.mean([r["yaw_change"] for r in ev])) if ev else None,
+        "final_window_rad_per_step": float(np.mean(rewards[-window:])) if rewards else None,
+        "steps_to_90pct": steps_to_fraction(rewards, eval_rate, window) if eval_rate is not None else None,
+        "safety_violations": sum(1 for r in records if r["safety_violation"]),
+        "eval_safety_violations": sum(1 for r in ev if r["safety_violation"]),
+        "falls": sum(1 for r in records if r.get("fell")),
+        "resets": sum(1 for r in records if r.get("reset")),
+        "timeouts": sum(1 for r in records if not r.get("converged", True)),
+        "sim_steps": int(sum(r.get("sim_steps", 0) for r in records)),
+        "backend_wall_time": float(sum(r.get("wall_time", 0.0) for r in records)),
+        "observed_transitions": model.n_triples,
+        "observations": model.n_observations,
+    }
+    if supervisor_triples is None:
+        supervisor_triples = actions.supervisor_transitions()
+    observed = {(x, a, y) for x, a, y, _ in model.triples()}
+    out["supervisor_transitions"] = len(supervisor_triples)
+    out["unobserved_transition_fraction"] = (
+        1.0 - len(observed & supervisor_triples) / len(supervisor_triples) if supervisor_triples else None
+    )
+    out["observed_transitions_outside_supervisor"] = len(observed - supervisor_triples)
+    predicted: dict[tuple[str, str], set[str]] = {}
+    for x, a, y in supervisor_triples:
+        predicted.setdefault((x, a), set()).add(y)
+    tried_pred = 0
+    tried_seen = 0
+    for pair in model.pairs():
+        ys = predicted.get(pair)
+        if ys:
+            tried_pred += len(ys)
+            tried_seen += len(ys & set(model.p_hat(*pair)))
+    out["tried_pairs_in_supervisor"] = sum(1 for p in model.pairs() if p in predicted)
+    out["unobserved_outcome_fraction_tried"] = 1.0 - tried_seen / tried_pred if tried_pred else None
+
+    def terminal(s: str) -> bool:
+        return not actions.is_safe(s)
+
+    if start_state is not None and model.n_triples:
+        chain = policy_chain(model, policy, start_state, is_terminal=terminal)
+        vi = value_iteration(model, REFERENCE_GAMMA, is_terminal=terminal, allowed=actions.names)
+        best = policy_chain(model, vi.policy, start_state, is_terminal=terminal)
+        out["policy_rad_per_step_on_model"] = chain.rate
+        out["policy_unknown_mass"] = chain.unknown_mass
+        out["best_rad_per_step_on_model"] = best.rate
+        out["policy_to_best_ratio"] = chain.rate / best.rate if best.rate > 0 else None
+        cyc = central_cycle(model, policy, start_state, is_terminal=terminal)
+        out["central_cycle"] = (
+            None
+            if cyc is None
+            else {
+                "states": cyc.states,
+                "actions": cyc.actions,
+                "probabilities": cyc.probabilities,
+                "min_probability": cyc.min_probability,
+                "rad_per_step": cyc.rate,
+            }
+        )
+    return out
