@@ -1,8 +1,8 @@
 """Simulation throughput of the PyBullet backend in DIRECT mode.
 
 Prints raw physics steps/s (no controllers), steps/s and controller activations/s
-while executing random supervisor-enabled actions, and peak Python memory
-(tracemalloc) plus process max RSS.  Usage: ``python benchmarks/sim.py [--actions N]``.
+while executing random supervisor-enabled actions, and peak memory
+(process max RSS; tracemalloc is not used because it slows the Python control loop).  Usage: ``python benchmarks/sim.py [--actions N]``.
 """
 
 from __future__ import annotations
@@ -11,11 +11,9 @@ import argparse
 import random
 import resource
 import time
-import tracemalloc
-
-import pybullet as pb
 
 from dedsctl.backends.pybullet import make_backend
+from dedsctl.backends.pybullet._pb import pb
 from dedsctl.spec import load_spec
 from dedsctl.synthesis import synthesize
 
@@ -25,7 +23,6 @@ def main() -> None:
     ap.add_argument("--actions", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    tracemalloc.start()
     sup = synthesize(load_spec("specs/quadruped.yaml"))
     be = make_backend(seed=args.seed)
     t0 = time.perf_counter()
@@ -45,17 +42,13 @@ def main() -> None:
         activations += len(a.controllers)
         state = r.next_state
     wall = time.perf_counter() - t0
-    _, peak = tracemalloc.get_traced_memory()
     be.close()
     print(f"raw physics           {raw:10.0f} steps/s")
     print(
         f"closed-loop execution {steps / wall:10.0f} steps/s  ({steps} steps, {args.actions} actions, {wall:.2f} s)"
     )
     print(f"controller activations{activations / wall:10.1f} /s  ({args.actions / wall:.1f} composites/s)")
-    print(
-        f"peak Python memory    {peak / 1e6:10.1f} MB (tracemalloc); max RSS "
-        f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
-    )
+    print(f"peak memory (max RSS) {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:10.0f} MB")
 
 
 if __name__ == "__main__":

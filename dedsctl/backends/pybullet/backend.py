@@ -28,10 +28,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pybullet as pb
 from numpy.typing import NDArray
 
 from dedsctl.backends.base import Observation, StepResult
+from dedsctl.backends.pybullet._pb import pb
 from dedsctl.backends.pybullet.laws import IMPLEMENTATIONS, Law, TripodContact, YawConditioning
 from dedsctl.backends.pybullet.model import PredicateDef, leg_models
 from dedsctl.backends.robots import RobotDescription

@@ -5,7 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import pybullet as pb
+
+from dedsctl.backends.pybullet._pb import pb
 
 
 def render_frame(

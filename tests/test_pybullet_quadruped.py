@@ -1,0 +1,237 @@
+"""The PyBullet quadruped: model, laws, predicates, turning, supervised vs unsupervised execution."""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+import pytest
+from click.testing import CliRunner
+
+from dedsctl.backends.base import Backend
+from dedsctl.backends.pybullet import PredicateDef, make_backend
+from dedsctl.backends.robots import find_robot, load_robot
+from dedsctl.cli import main
+from dedsctl.errors import UserError
+from dedsctl.spec import load_spec
+from dedsctl.synthesis import synthesize
+
+TRI = {1: (1, 2, 3), 2: (0, 2, 3), 3: (0, 1, 3), 4: (0, 1, 2)}
+
+
+@dataclass(frozen=True)
+class Ctl:
+    law: str
+    input: tuple
+    output: tuple
+    predicate: str | None
+    name: str
+
+
+@dataclass(frozen=True)
+class Comp:
+    controllers: tuple
+    name: str
+
+
+def contact(p: int, leg: int) -> Ctl:
+    return Ctl("contact", tuple(f"leg{i}" for i in TRI[p]), (f"leg{leg}",), f"p{p}", f"contact_p{p}_leg{leg}")
+
+
+COND = Ctl("conditioning", ("leg0", "leg1", "leg2", "leg3"), ("yaw",), "p5", "conditioning")
+
+
+def comp(*cs: Ctl) -> Comp:
+    return Comp(tuple(cs), " <| ".join(c.name for c in reversed(cs)))
+
+
+@pytest.fixture(scope="module")
+def sup():
+    return synthesize(load_spec("specs/quadruped.yaml"))
+
+
+def test_protocol_and_fk_matches_pybullet():
+    be = make_backend(seed=3)
+    try:
+        assert isinstance(be, Backend)
+        assert be.predicates == ("p1", "p2", "p3", "p4", "p5")
+        for i in range(4):
+            assert np.allclose(be.foot_body_measured(i), be.feet_body_ref()[i], atol=2e-3)
+        obs = be.observe()
+        assert obs.body_height > 0.1 and obs.tilt < 0.05
+    finally:
+        be.close()
+
+
+def independent_state(be) -> str:
+    """Predicates p1..p4 recomputed from raw PyBullet queries with barycentric coordinates."""
+    masses, pts = [], []
+    pos, _ = pb.getBasePositionAndOrientation(be.body, physicsClientId=be.client)
+    masses.append(pb.getDynamicsInfo(be.body, -1, physicsClientId=be.client)[0])
+    pts.append(pos)
+    for j in range(pb.getNumJoints(be.body, physicsClientId=be.client)):
+        masses.append(pb.getDynamicsInfo(be.body, j, physicsClientId=be.client)[0])
+        pts.append(pb.getLinkState(be.body, j, physicsClientId=be.client)[0])
+    com = (np.array(masses)[:, None] * np.array(pts)).sum(0) / sum(masses)
+    feet = [np.array(pb.getLinkState(be.body, f, physicsClientId=be.client)[4]) for f in be.foot_ids]
+    touching = [
+        f[2] - be.foot_radius <= 0.0015
+        or any(
+            c[9] >= 0.3
+            for c in pb.getContactPoints(be.body, be.plane, linkIndexA=fid, physicsClientId=be.client)
+        )
+        for f, fid in zip(feet, be.foot_ids, strict=True)
+    ]
+    out = ""
+    for p in (1, 2, 3, 4):
+        a, b, c = (feet[i][:2] for i in TRI[p])
+        m = np.array([[b[0] - a[0], c[0] - a[0]], [b[1] - a[1], c[1] - a[1]]])
+        u, v = np.linalg.solve(m, com[:2] - a)
+        inside = u > 0 and v > 0 and u + v < 1
+        # distance to the nearest edge
+        d = min(
+            abs((y - x)[0] * (com[1] - x[1]) - (y - x)[1] * (com[0] - x[0])) / np.linalg.norm(y - x)
+            for x, y in ((a, b), (b, c), (c, a))
+        )
+        out += "1" if all(touching[i] for i in TRI[p]) and inside and d >= be.margin else "0"
+    return out
+
+
+def test_predicates_agree_with_independent_geometry():
+    rng = random.Random(5)
+    be = make_backend(seed=1)
+    try:
+        checked = 0
+        for _ in range(8):
+            state = be.observe().state
+            assert state[:4] == independent_state(be)
+            checked += 1
+            acts = [comp(contact(p, leg)) for p in TRI for leg in TRI[p]]
+            be.execute(rng.choice(acts))
+        assert checked == 8
+    finally:
+        be.close()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_leg_swings_and_body_stays_up_on_stable_complement(seed):
+    """At 11001 tripod {1,2,3} (p1) is stable, so leg 0 may swing; the body must stay up."""
+    be = make_backend(seed=seed)
+    try:
+        before = be.observe()
+        assert before.state[0] == "1"
+        heights = []
+        be.on_tick = lambda b: heights.append((b.com_world()[2], b.feet_world()[0][2]))
+        r = be.execute(comp(contact(2, 0)))
+        h = np.array(heights)
+        assert h[:, 1].max() > be.foot_radius + 0.025  # the foot really lifted
+        assert h[:, 0].min() > before.body_height - 0.015  # the body stayed up
+        assert r.converged and not r.diagnostics["fell"]
+        assert r.next_state[1] == "1"  # leg 0 placed: tripod {0,2,3} (p2) holds
+        assert r.diagnostics["margins"]["p2"] > 0.03
+    finally:
+        be.close()
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_conditioning_converges_and_asserts_p5(seed):
+    be = make_backend(seed=seed)
+    try:
+        be.execute(comp(contact(2, 0)))  # unbalance the hip yaws
+        r = be.execute(comp(COND))
+        assert r.converged
+        assert r.next_state[4] == "1"
+        again = be.execute(comp(COND))  # already at the optimum: nothing left to turn
+        assert abs(again.yaw_change) < 0.03
+    finally:
+        be.close()
+
+
+def test_hand_written_sequence_turns_counter_clockwise(sup):
+    """Place leg 0 (contact on tripod {0,2,3}), then condition: the body turns CCW."""
+    be = make_backend(seed=0)
+    try:
+        y0 = be.observe().yaw
+        states = [be.observe().state]
+        for a in (comp(contact(2, 0)), comp(COND)):
+            r = be.execute(a)
+            states.append(r.next_state)
+            assert not r.diagnostics["fell"]
+        turned = be.observe().yaw - y0
+        assert turned > 0.08, turned
+        assert all(sup.is_admissible(s) for s in states)
+    finally:
+        be.close()
+
+
+def test_random_supervised_actions_are_safe_and_unsupervised_are_not(sup):
+    rng = random.Random(0)
+    be = make_backend(seed=0)
+    try:
+        violations = 0
+        state = be.observe().state
+        for _ in range(100):
+            enabled = sup.enabled(state)
+            assert enabled, state
+            r = be.execute(rng.choice(enabled))
+            violations += (not sup.is_admissible(r.next_state)) or r.diagnostics["fell"]
+            state = r.next_state
+        assert violations == 0
+        be.reset(0)
+        everything = list(sup.composites())
+        bad = 0
+        for _ in range(40):
+            r = be.execute(rng.choice(everything))
+            bad += (not sup.is_admissible(r.next_state)) or r.diagnostics["fell"]
+        assert bad > 0
+    finally:
+        be.close()
+
+
+def test_robot_lookup_and_user_errors(tmp_path, monkeypatch):
+    assert find_robot("quadruped").name == "robot.yaml"
+    with pytest.raises(UserError, match="unknown robot"):
+        load_robot("no_such_robot")
+    desc = (find_robot("quadruped").parent / "robot.yaml").read_text()
+    bad = tmp_path / "badbot"
+    bad.mkdir()
+    (bad / "robot.yaml").write_text(
+        desc.replace("leg2_knee", "leg2_elbow").replace(
+            "urdf: quadruped.urdf", f"urdf: {find_robot('quadruped').parent / 'quadruped.urdf'}"
+        )
+    )
+    with pytest.raises(UserError, match="leg2_elbow"):
+        load_robot(str(bad))
+    with pytest.raises(UserError, match="no implementation"):
+        make_backend(spec=[PredicateDef("p1", "grasp", ("leg0",))])
+    runner = CliRunner()
+    res = runner.invoke(main, ["simulate", "--robot", "no_such_robot", "--steps", "1"])
+    assert res.exit_code == 2 and "unknown robot" in res.output and "Traceback" not in res.output
+    monkeypatch.setenv("DEDSCTL_ROBOT_PATH", str(tmp_path))
+    res = runner.invoke(main, ["simulate", "--robot", "badbot", "--steps", "1"])
+    assert res.exit_code == 2 and "leg2_elbow" in res.output
+
+
+def test_cli_simulate_json(tmp_path):
+    import json
+
+    gif = tmp_path / "run.gif"
+    res = CliRunner().invoke(main, ["simulate", "--steps", "3", "--seed", "2", "--json", "--gif", str(gif)])
+    assert res.exit_code == 0, res.output
+    rows = [json.loads(line) for line in res.output.splitlines() if line.startswith("{")]
+    assert len(rows) == 4 and rows[-1]["summary"]
+    for row in rows[:-1]:
+        for key in (
+            "state",
+            "action",
+            "next_state",
+            "yaw_change",
+            "body_height",
+            "safety_violation",
+            "sim_steps",
+        ):
+            assert key in row
+        assert len(row["next_state"]) == 5
+    assert gif.stat().st_size > 1000
