@@ -11,6 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from dedsctl.backends.base import Backend
+from dedsctl.backends.gaits import load_gait, load_gaits, run_gait
 from dedsctl.backends.pybullet import PredicateDef, make_backend
 from dedsctl.backends.robots import find_robot, load_robot
 from dedsctl.cli import main
@@ -166,28 +167,106 @@ def test_hand_written_sequence_turns_counter_clockwise(sup):
         be.close()
 
 
-def test_random_supervised_actions_are_safe_and_unsupervised_are_not(sup):
+def test_random_supervised_actions_are_safe(sup):
+    """100 random supervisor-enabled actions: every observed state admissible, no fall."""
     rng = random.Random(0)
     be = make_backend(seed=0)
     try:
         violations = 0
+        max_tilt = 0.0
         state = be.observe().state
         for _ in range(100):
             enabled = sup.enabled(state)
             assert enabled, state
             r = be.execute(rng.choice(enabled))
             violations += (not sup.is_admissible(r.next_state)) or r.diagnostics["fell"]
+            max_tilt = max(max_tilt, r.diagnostics["max_tilt"])
             state = r.next_state
         assert violations == 0
-        be.reset(0)
-        everything = list(sup.composites())
-        bad = 0
-        for _ in range(40):
-            r = be.execute(rng.choice(everything))
-            bad += (not sup.is_admissible(r.next_state)) or r.diagnostics["fell"]
-        assert bad > 0
+        assert max_tilt < 0.5 * be.exe.fall_tilt  # supervised swings stay far from the fall threshold
     finally:
         be.close()
+
+
+def test_random_unsupervised_actions_fall(sup):
+    """Random actions among all 1885 composites (as ``--no-supervisor``) really make the robot fall.
+
+    A fall is measured from the body pose and the contacts -- tilt beyond ``fall_tilt`` or a
+    non-foot link on the ground -- not inferred from the predicates.
+    """
+    rng = random.Random(1)
+    be = make_backend(seed=1)
+    try:
+        everything = list(sup.composites())
+        falls = 0
+        for _ in range(30):
+            r = be.execute(rng.choice(everything))
+            if r.diagnostics["fell"]:
+                falls += 1
+                assert r.diagnostics["max_tilt"] > be.exe.fall_tilt or be.contacts()[1]
+                break
+        assert falls > 0
+    finally:
+        be.close()
+
+
+def test_supervised_contact_only_actions_do_not_yaw(sup):
+    """Planted feet do not slip: contact composites without conditioning leave the yaw alone."""
+    rng = random.Random(3)
+    be = make_backend(seed=3)
+    try:
+        state = be.observe().state
+        yaws = []
+        for _ in range(30):
+            contacts = [a for a in sup.enabled(state) if all(c.law == "contact" for c in a.controllers)]
+            r = be.execute(rng.choice(contacts))
+            yaws.append(abs(r.yaw_change))
+            state = r.next_state
+        assert max(yaws) < 0.03, max(yaws)
+    finally:
+        be.close()
+
+
+@pytest.mark.parametrize(
+    ("gait", "sign", "retarget", "per_cycle"),
+    [("turn-ccw", 1.0, False, 0.9), ("turn-cw", -1.0, False, 0.9), ("turn-ccw", 1.0, True, 1.2)],
+)
+def test_hand_written_gait_turns_cycle_after_cycle(sup, gait, sign, retarget, per_cycle):
+    """The gait of robots/quadruped/gaits.yaml, two cycles: each turns by > per_cycle rad, all safe.
+
+    ``retarget``: the contact controller re-evaluates its foothold while the body turns under
+    it (``stance.retarget_footholds``; off by default).
+    """
+    g = load_gait(gait)
+    be = make_backend(seed=0)
+    be.retarget_footholds = retarget
+    try:
+        run = run_gait(be, sup, g, cycles=2)
+        assert run.stopped is None, run.stopped
+        assert len(run.cycle_yaws) == 2
+        assert all(sign * y > per_cycle for y in run.cycle_yaws), run.cycle_yaws
+        assert run.violations(sup) == 0
+        assert run.off_cycle(g) == 0  # the observed states follow the written cycle
+        assert all(r.diagnostics["max_tilt"] < 0.15 for r in run.results)
+    finally:
+        be.close()
+
+
+def test_gait_file_errors(tmp_path):
+    bot = tmp_path / "bot"
+    bot.mkdir()
+    desc = (find_robot("quadruped").parent / "robot.yaml").read_text()
+    (bot / "robot.yaml").write_text(
+        desc.replace("urdf: quadruped.urdf", f"urdf: {find_robot('quadruped').parent / 'quadruped.urdf'}")
+    )
+    assert load_gaits(str(bot)) == {}
+    (bot / "gaits.yaml").write_text(
+        "g:\n  cycle:\n    - {state: '11000', action: a, next: '01100'}\n    - {state: '00110', action: b, next: '11000'}\n"
+    )
+    with pytest.raises(UserError, match="leads to 01100"):
+        load_gaits(str(bot))
+    with pytest.raises(UserError, match="unknown gait"):
+        load_gait("moonwalk")
 
 
 def test_robot_lookup_and_user_errors(tmp_path, monkeypatch):
@@ -235,3 +314,15 @@ def test_cli_simulate_json(tmp_path):
             assert key in row
         assert len(row["next_state"]) == 5
     assert gif.stat().st_size > 1000
+
+
+def test_cli_simulate_gait_policy():
+    import json
+
+    res = CliRunner().invoke(main, ["simulate", "--policy", "gait:turn-ccw", "--steps", "2", "--json"])
+    assert res.exit_code == 0, res.output
+    rows = [json.loads(line) for line in res.output.splitlines() if line.startswith("{")]
+    assert [r["chosen_by"] for r in rows[:-1]] == ["policy", "policy"]
+    assert rows[1]["yaw_change"] > 0.1 and rows[-1]["safety_violations"] == 0
+    res = CliRunner().invoke(main, ["simulate", "--policy", "gait:moonwalk", "--steps", "1"])
+    assert res.exit_code == 2 and "unknown gait" in res.output

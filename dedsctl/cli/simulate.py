@@ -56,7 +56,12 @@ def _load_policy(path: Path) -> dict[str, list[str]]:
     default=None,
     help="Spec file (default: specs/quadruped.yaml).",
 )
-@click.option("--policy", default="random", show_default=True, help="'random' or a JSON policy FILE.")
+@click.option(
+    "--policy",
+    default="random",
+    show_default=True,
+    help="'random', a JSON policy FILE, or gait:NAME (a gait of the robot's gaits.yaml, e.g. gait:turn-ccw).",
+)
 @click.option(
     "--steps", default=20, show_default=True, type=click.IntRange(min=0), help="Actions to execute."
 )
@@ -92,8 +97,14 @@ def simulate(
 
     spec = load_spec(spec_path or DEFAULT_SPEC)
     sup = synthesize(spec)
-    table = _load_policy(Path(policy)) if policy != "random" else None
     desc = load_robot(robot)
+    table: dict[str, list[str]] | None = None
+    if policy.startswith("gait:"):
+        from dedsctl.backends.gaits import load_gait
+
+        table = {k: [v] for k, v in load_gait(policy[5:], robot).policy().items()}
+    elif policy != "random":
+        table = _load_policy(Path(policy))
     rng = random.Random(seed)
     all_actions = list(sup.composites()) if no_supervisor else []
     be = PyBulletBackend(desc, predicate_defs(spec), seed=seed, gui=gui)

@@ -67,7 +67,7 @@ class ExecutionSettings:
     conv_window: float = 0.12  # s window of the phidot slope fit
     conv_eps: float = -1e-4  # phidot >= eps counts as converged (per unit of phi per s)
     min_time: float = 0.15  # s before a convergence event is accepted
-    fall_tilt: float = 0.6  # rad of body tilt that counts as a fall
+    fall_tilt: float = 0.3  # rad of body tilt that counts as a fall (supervised swings stay below 0.1)
     cond_tol: float = 0.04  # rad: p5 holds if no rotation by +-cond_tol improves phi2
 
 
@@ -109,6 +109,9 @@ class PyBulletBackend:
         self.foot_reach = tuple(float(v) for v in st.get("foot_reach", (0.07, 0.165)))
         self.swing_clearance = float(st.get("swing_clearance", 0.035))
         self.margin = float(st.get("stability_margin", 0.012))
+        self.swing_speed = float(st.get("swing_speed", 0.30))
+        self.retarget_footholds = bool(st.get("retarget_footholds", False))
+        self.foothold_yaw_margin = float(st.get("foothold_yaw_margin", 0.12))
         self.ground_z_body = self.foot_radius - self.body_height
         lm = self.legs[0]
         self.conditioning = ConditioningPotential(lm.jacobian, lm.lower, lm.upper, beta=1.0)

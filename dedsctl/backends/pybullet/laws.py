@@ -76,8 +76,9 @@ class TripodContact(Law):
         self.leg = leg
         self.moves = (leg,)
         self.covers = (leg,)
-        self.speed = 0.30  # m/s along the swing path
+        self.speed = be.swing_speed  # m/s along the swing path
         self.press = 0.004  # m below the ground at the end of the swing
+        self.retarget = be.retarget_footholds  # track the phi1 minimiser while the body turns
 
     # -- activation: foothold search and the harmonic swing path ---------------------------
     def foothold(self) -> Array:
@@ -88,7 +89,7 @@ class TripodContact(Law):
         feet_b = be.feet_body_ref()
         others = [feet_b[i] for i in self.tripod if i != self.leg]
         z = be.ground_z_body
-        lo, hi = model.lower[0] + 0.12, model.upper[0] - 0.12
+        lo, hi = model.lower[0] + be.foothold_yaw_margin, model.upper[0] - be.foothold_yaw_margin
         yaws = np.linspace(lo, hi, 49)
         reach = np.linspace(*be.foot_reach, 10)
         Y, R = np.meshgrid(yaws, reach, indexing="ij")
@@ -112,21 +113,39 @@ class TripodContact(Law):
         self.target_b = self.foothold()
         start_b = be.legs[self.leg].fk(be.q_ref[be.leg_slice(self.leg)])
         t_ref = be.body_ref_transform()
-        start_w = t_ref[0] + t_ref[1] @ start_b
-        goal_b = self.target_b - np.array([0.0, 0.0, self.press])
-        goal_w = t_ref[0] + t_ref[1] @ goal_b
-        self.path_w = _PATH.scaled(start_w, goal_w, be.swing_clearance)
-        seg = np.linalg.norm(np.diff(self.path_w, axis=0), axis=1)
-        self.arclen = np.concatenate([[0.0], np.cumsum(seg)])
+        self.start_w = t_ref[0] + t_ref[1] @ start_b
         self.s_ref = 0.0
         self.touched = False
         be.dz[self.leg] = 0.0
         # the final descent: from the last waypoint at full clearance on, a contact ends the swing
         high = np.nonzero(_PATH.waypoints[:, 1] >= _PATH.waypoints[:, 1].max() - 1e-9)[0]
-        self.s_descent = float(self.arclen[int(high[-1])])
+        self._k_descent = int(high[-1])
+        self._plan(t_ref)
         self.planned_margin = triangle_margin(
             be.com_body(), [self.target_b if i == self.leg else be.feet_body_ref()[i] for i in self.tripod]
         )
+
+    def _plan(self, t_ref: tuple[Array, Array]) -> None:
+        """The harmonic swing path from the lift-off point to the current foothold (world frame)."""
+        goal_b = self.target_b - np.array([0.0, 0.0, self.press])
+        goal_w = t_ref[0] + t_ref[1] @ goal_b
+        self.path_w = _PATH.scaled(self.start_w, goal_w, self.be.swing_clearance)
+        seg = np.linalg.norm(np.diff(self.path_w, axis=0), axis=1)
+        self.arclen = np.concatenate([[0.0], np.cumsum(seg)])
+        self.s_descent = float(self.arclen[self._k_descent])
+
+    def _retarget(self) -> None:
+        """Closed-loop phi1: re-evaluate the foothold in the body frame as it is *now*.
+
+        While the foot is carried (before the final descent) the body may turn under it
+        (conditioning inferior to this contact rotates the body on the stance legs), which
+        moves the reachable set; the minimiser of phi1 is tracked, the progress along the
+        re-planned path is kept as a fraction of its length.
+        """
+        frac = self.s_ref / self.arclen[-1] if self.arclen[-1] > 0 else 0.0
+        self.target_b = self.foothold()
+        self._plan(self.be.body_ref_transform())
+        self.s_ref = frac * self.arclen[-1]
 
     def _path_point(self, s: float) -> Array:
         s = min(max(s, 0.0), self.arclen[-1])
@@ -143,6 +162,8 @@ class TripodContact(Law):
                 be.dz[self.leg] = 0.0
                 be.moving_legs.discard(self.leg)
             else:
+                if self.retarget and self.s_ref < self.s_descent:
+                    self._retarget()
                 self.s_ref = min(self.s_ref + self.speed * dt, self.arclen[-1])
         pos, rot = be.body_ref_transform()
         if self.touched:
