@@ -56,6 +56,34 @@ def _resolve_spec(robot: str, spec: str | None) -> Path:
     raise UserError(f"no spec found for robot {robot!r}; pass --spec FILE")
 
 
+def _robot_info(robot: str) -> dict[str, Any] | None:
+    """Where the robot description and its model file are, with their hashes (for config.json).
+
+    Physics parameters live there (stance, swing height, …): a run is only repeatable,
+    and only resumable, with the same files.
+    """
+    from dedsctl.backends.robots import find_robot
+    from dedsctl.learning.run import file_sha256
+
+    try:
+        desc = find_robot(robot)
+    except UserError:
+        return None
+    import yaml
+
+    try:
+        data = yaml.safe_load(desc.read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        data = {}
+    urdf = desc.parent / str(data.get("urdf", "")) if isinstance(data, dict) and data.get("urdf") else None
+    return {
+        "path": str(desc),
+        "sha256": file_sha256(desc),
+        "model": str(urdf) if urdf else None,
+        "model_sha256": file_sha256(urdf) if urdf else None,
+    }
+
+
 def _load_supervisor(spec_path: Path) -> Any:
     from dedsctl.spec import load_spec
     from dedsctl.synthesis import synthesize
@@ -114,7 +142,7 @@ def _learner_settings(opts: dict[str, Any], seed: int, supervised: bool) -> dict
     if opts.get("explore_until") is not None:
         sched["explore_until"] = None if opts["explore_until"] < 0 else opts["explore_until"]
     data: dict[str, Any] = {"seed": seed, "supervised": supervised, "schedule": sched}
-    for key in ("steps", "alpha", "gamma", "checkpoint_every", "window"):
+    for key in ("steps", "alpha", "gamma", "plan_every", "checkpoint_every", "window"):
         if opts.get(key) is not None:
             data[key] = opts[key]
     return data
@@ -147,10 +175,14 @@ def _run_one(
         learner = new_run(
             out, backend=backend, actions=actions, task=task, config=config, robot=robot,
             spec_path=spec_path, force=force, transfer_from=model_run, offline=offline,
+            extra={"robot_description": _robot_info(robot)},
         )
         bar = _Progress(config.steps, 0, f"learning {task.name}", progress)
         try:
             summary = execute(out, learner, bar)
+        except KeyboardInterrupt:
+            bar.close()
+            _interrupted(out, learner)
         finally:
             bar.close()
         if gif_actions > 0:
@@ -158,6 +190,16 @@ def _run_one(
         return summary
     finally:
         backend.close()
+
+
+def _interrupted(out: Path, learner: Any) -> None:
+    """Ctrl-C: the checkpoint is on disk (see :func:`dedsctl.learning.run.execute`); say how to go on."""
+    click.echo(
+        f"dedsctl: interrupted at step {learner.step_index}; checkpoint saved; "
+        f"continue with: dedsctl learn --resume {out}",
+        err=True,
+    )
+    raise click.exceptions.Exit(130)
 
 
 def _check_predicates(backend: Any, sup: Any) -> None:
@@ -202,7 +244,10 @@ def _gif(out: Path, learner: Any, summary: dict[str, Any], n_actions: int) -> No
         backend.on_tick = None
     if not recorder.frames:
         return
+    from dedsctl.learning.rundir import _MODE
+
     fd, tmp = tempfile.mkstemp(prefix=".gait.", suffix=".gif", dir=out)
+    os.fchmod(fd, _MODE)
     os.close(fd)
     try:
         recorder.save(tmp)
@@ -286,6 +331,8 @@ def trials_table(rows: list[dict[str, Any]]) -> str:
 @click.option("--eps-decay-steps", type=int, help="steps from start to floor [500]")
 @click.option("--eps-decay", type=click.Choice(["exponential", "linear"]), help="decay shape [exponential]")
 @click.option("--explore-until", type=int, help="first evaluation step, ε = 0 after it; -1: never [1000]")
+@click.option("--plan-every", type=int,
+              help="every N steps, value iteration on the empirical model sets Q (off-line learning) [off]")
 @click.option("--checkpoint-every", type=int, help="checkpoint interval in steps [100]")
 @click.option("--window", type=int, help="moving-average window in steps [50]")
 @click.option("--gif-actions", type=int, default=12, show_default=True,
@@ -363,6 +410,11 @@ def _resume(opts: dict[str, Any]) -> None:
     spec_path = Path(opts["spec"] or cfg["spec"]["path"])
     if not spec_path.is_file():
         raise UserError(f"cannot resume {run}: its spec {spec_path} no longer exists")
+    old_robot, new_robot = cfg.get("robot_description"), _robot_info(robot)
+    if old_robot and new_robot and (old_robot["sha256"], old_robot["model_sha256"]) != (
+        new_robot["sha256"], new_robot["model_sha256"]
+    ):
+        raise UserError(f"cannot resume {run}: the robot description or model of {robot!r} changed since the run started")
     config = learner_config(cfg["learner"])
     sup = _load_supervisor(spec_path)
     actions = ActionSpace(sup, supervised=config.supervised)
@@ -373,6 +425,9 @@ def _resume(opts: dict[str, Any]) -> None:
         bar = _Progress(learner.config.steps, learner.step_index, f"learning {task.name}", not opts["quiet"])
         try:
             summary = execute(run, learner, bar)
+        except KeyboardInterrupt:
+            bar.close()
+            _interrupted(run, learner)
         finally:
             bar.close()
         if opts["gif_actions"] > 0:

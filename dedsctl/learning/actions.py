@@ -76,10 +76,10 @@ class ActionSpace:
     def composite(self, name: str) -> Any:
         """The composite called ``name`` (it must have been offered in some state before)."""
         if name not in self._by_name:
-            for s in self.supervisor.states:
+            for s in self.supervisor.states if self.supervised else self.supervisor.states[:1]:
                 self.names(s)
-            if name not in self._by_name and not self.supervised:
-                self.names(self.supervisor.states[0])
+        if name not in self._by_name:
+            raise KeyError(f"no action named {name!r} is offered by this supervisor")
         return self._by_name[name]
 
     def is_safe(self, state: str) -> bool:

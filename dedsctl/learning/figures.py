@@ -83,8 +83,10 @@ def learning_curve(
 
 
 def _reachable(model: TransitionModel, policy: dict[str, str], start: str, is_terminal: Callable[[str], bool]) -> list[str]:
-    seen = [start]
-    todo = [start]
+    """States reachable from ``start`` under the policy, then every other state whose policy
+    action was tried (Fig. 6 shows how the policy leads those back to the cycle)."""
+    seen = [start] + sorted(s for s, a in policy.items() if s != start and model.count(s, a))
+    todo = list(seen)
     while todo:
         x = todo.pop()
         if is_terminal(x) or x not in policy:

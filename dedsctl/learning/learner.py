@@ -36,6 +36,7 @@ from dedsctl.learning.actions import ActionSpace
 from dedsctl.learning.exploration import EpsilonSchedule
 from dedsctl.learning.model import MEASUREMENTS, TransitionModel
 from dedsctl.learning.tasks import Task
+from dedsctl.learning.value_iteration import value_iteration
 
 StepCallback = Callable[["Learner", dict[str, Any]], None]
 
@@ -56,6 +57,11 @@ class LearnerConfig(BaseModel):
     schedule: EpsilonSchedule = Field(default_factory=EpsilonSchedule)
     supervised: bool = True
     reset_on_violation: bool = Field(True, description="end the episode and reset the robot after an unsafe state")
+    plan_every: int | None = Field(
+        None, ge=1,
+        description="every N steps, set Q(x,a,y) by value iteration on the empirical model (Dyna-style "
+        "off-line learning); None: pure on-line Q-learning as in the paper",
+    )
     checkpoint_every: int = Field(100, ge=1)
     window: int = Field(50, ge=1, description="moving-average window of the learning curve (steps)")
 
@@ -187,6 +193,8 @@ class Learner:
         }
         if x_obs != x:
             rec["expected_state"] = x  # the backend observed something else at activation time
+        if self.config.plan_every and (t + 1) % self.config.plan_every == 0:
+            self.plan()
         # Record first, reset after: an interrupt during the reset leaves a consistent state
         # (state None makes the next step reset again).
         if terminal:
@@ -198,6 +206,19 @@ class Learner:
         if terminal:
             self.begin()
         return rec
+
+    def plan(self) -> None:
+        """Off-line learning on the empirical model: Q(x, a, y) ← r̄(x, a, y) + γ V*(y).
+
+        Why: every observed transition then informs every value at once, instead of
+        one TD update per step; the paper keeps the explicit model precisely so that
+        it can serve "as a basis for off-line learning on the empirically derived model".
+        """
+        vi = value_iteration(
+            self.model, self.config.gamma, is_terminal=lambda s: not self.actions.is_safe(s), allowed=self.actions.names
+        )
+        for (x, a, y), v in vi.q3.items():
+            self.model.set_q3(x, a, y, v)
 
     def run(
         self,

@@ -18,7 +18,10 @@ state ever entered, and about 70 % of the model's transitions never occurring.
   happened -- the closer reading of the paper's "transitions that never occur";
 * ``policy_rad_per_step_on_model`` / ``best_rad_per_step_on_model``: the long-run
   rate of the learned policy and of the value-iteration policy on the learnt
-  model, and their ratio.
+  model, and their ratio.  "Best" is optimistic where the model rests on one or
+  two observations of a transition (a lucky yaw change looks like a fast cycle),
+  so a ratio well below 1 next to a good ``eval_rad_per_step`` means "the model
+  promises more", not necessarily "the policy is poor".
 """
 
 from __future__ import annotations

@@ -43,11 +43,22 @@ RUN_FILES = (CONFIG, CHECKPOINT, MODEL, METRICS, CURVE, POLICY_SVG, POLICY_DOT)
 _VERSIONED = ("dedsctl", "numpy", "networkx", "click", "pydantic", "PyYAML", "matplotlib", "graphviz", "pybullet")
 
 
+def _file_mode() -> int:
+    """0666 minus the umask: what ``open()`` would give (mkstemp's temporaries are 0600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_MODE = _file_mode()
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file and ``os.replace`` (atomic on POSIX)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.fchmod(fd, _MODE)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
