@@ -32,9 +32,14 @@ setup() {
 case "${1:-}" in
   main)
     setup
-    out=runs/quadruped-synthesis
-    .venv/bin/dedsctl synthesize specs/quadruped.yaml --out "$out" --force
-    echo "figures: $out/supervisor.svg $out/supervisor.png"
+    syn=runs/quadruped-synthesis
+    .venv/bin/dedsctl synthesize specs/quadruped.yaml --out "$syn" --force
+    learn=runs/quadruped-turn-ccw
+    # on-line learning of the ccw turning gait in PyBullet (DIRECT, headless): 1000 steps with
+    # exploration, then evaluation; the run directory holds config, model, metrics and figures
+    .venv/bin/dedsctl learn --robot quadruped --task turn-ccw --steps 1500 --seed 0 --out "$learn" --force
+    echo "figures: $syn/supervisor.svg $syn/supervisor.png"
+    echo "         $learn/learning_curve.png $learn/policy.svg $learn/gait.gif"
     ;;
   test)
     setup
