@@ -51,9 +51,13 @@ def moving_average(values: Sequence[float], window: int) -> np.ndarray:
     return (c[idx] - c[lo]) / (idx - lo)
 
 
+#: Below this evaluation rate (reward units per step) "steps to 90 %" is undefined: 90 % of ~0 is noise.
+MIN_TARGET = 0.01
+
+
 def steps_to_fraction(rewards: Sequence[float], target: float, window: int, fraction: float = 0.9) -> int | None:
     """First step count (1-based) at which the moving average reaches ``fraction·target``."""
-    if target <= 0 or not rewards:
+    if target < MIN_TARGET or not rewards:
         return None
     ma = moving_average(rewards, window)
     hit = np.nonzero(ma >= fraction * target)[0]
