@@ -244,7 +244,7 @@ def _gif(out: Path, learner: Any, summary: dict[str, Any], n_actions: int) -> No
         backend.on_tick = None
     if not recorder.frames:
         return
-    from dedsctl.learning.rundir import _MODE
+    from dedsctl.fileio import _MODE
 
     fd, tmp = tempfile.mkstemp(prefix=".gait.", suffix=".gif", dir=out)
     os.fchmod(fd, _MODE)

@@ -12,7 +12,7 @@ import subprocess
 from pathlib import Path
 
 from dedsctl.errors import UserError
-from dedsctl.export.files import atomic_write_bytes
+from dedsctl.fileio import atomic_write_bytes
 from dedsctl.synthesis.automaton import Automaton
 
 FORMATS = ("dot", "svg", "png")

@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from dedsctl.fileio import atomic_write_bytes
 from dedsctl.learning.metrics import moving_average
 from dedsctl.learning.model import TransitionModel
-from dedsctl.learning.rundir import atomic_write_bytes
 
 DASHED_BELOW = 0.02
 

@@ -18,18 +18,17 @@ so a typo in ``--out`` cannot wipe unrelated files.
 from __future__ import annotations
 
 import json
-import os
 import platform
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
 from dedsctl.errors import UserError
+from dedsctl.fileio import atomic_write_bytes
 
 CONFIG = "config.json"
 CHECKPOINT = "checkpoint.json"
@@ -41,33 +40,6 @@ POLICY_DOT = "policy.dot"
 RUN_FILES = (CONFIG, CHECKPOINT, MODEL, METRICS, CURVE, POLICY_SVG, POLICY_DOT)
 
 _VERSIONED = ("dedsctl", "numpy", "networkx", "click", "pydantic", "PyYAML", "matplotlib", "graphviz", "pybullet")
-
-
-def _file_mode() -> int:
-    """0666 minus the umask: what ``open()`` would give (mkstemp's temporaries are 0600)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-_MODE = _file_mode()
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and ``os.replace`` (atomic on POSIX)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.fchmod(fd, _MODE)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def atomic_write_json(path: Path, obj: Any) -> None:

@@ -1,4 +1,7 @@
-"""Writing files so that nothing a user made is lost: atomic replace, no silent overwrite."""
+"""Writing files so that nothing a user made is lost: atomic replace, no silent overwrite.
+
+Shared by every room that writes user-visible files (figures, automata, run directories).
+"""
 
 from __future__ import annotations
 
@@ -10,6 +13,16 @@ from pathlib import Path
 from dedsctl.errors import Position, UserError
 
 
+def _file_mode() -> int:
+    """0666 minus the umask: what ``open()`` would give (mkstemp's temporaries are 0600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_MODE = _file_mode()
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file in the same folder and ``os.replace``.
 
@@ -18,6 +31,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.fchmod(fd, _MODE)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
