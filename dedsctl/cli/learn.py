@@ -162,7 +162,7 @@ def _run_one(
     gif_actions: int = 0,
 ) -> dict[str, Any]:
     from dedsctl.learning import ActionSpace, get_task
-    from dedsctl.learning.run import execute, learner_config, new_run
+    from dedsctl.learning.run import learner_config, new_run
 
     task = get_task(task_name)
     config = learner_config(settings)
@@ -177,17 +177,7 @@ def _run_one(
             spec_path=spec_path, force=force, transfer_from=model_run, offline=offline,
             extra={"robot_description": _robot_info(robot)},
         )
-        bar = _Progress(config.steps, 0, f"learning {task.name}", progress)
-        try:
-            summary = execute(out, learner, bar)
-        except KeyboardInterrupt:
-            bar.close()
-            _interrupted(out, learner)
-        finally:
-            bar.close()
-        if gif_actions > 0:
-            _gif(out, learner, summary, gif_actions)
-        return summary
+        return _learn_with_progress(out, learner, task.name, 0, progress, gif_actions)
     finally:
         backend.close()
 
@@ -207,6 +197,23 @@ def _check_predicates(backend: Any, sup: Any) -> None:
         raise UserError(
             f"the backend observes predicates {', '.join(backend.predicates)}, the spec has {', '.join(sup.predicates)}"
         )
+
+
+def _learn_with_progress(run: Path, learner, task_name: str, start: int, progress: bool, gif_actions: int):
+    """Run the learner to its last step with a progress bar; Ctrl-C checkpoints; then the GIF."""
+    from dedsctl.learning.run import execute
+
+    bar = _Progress(learner.config.steps, start, f"learning {task_name}", progress)
+    try:
+        summary = execute(run, learner, bar)
+    except KeyboardInterrupt:
+        bar.close()
+        _interrupted(run, learner)
+    finally:
+        bar.close()
+    if gif_actions > 0:
+        _gif(run, learner, summary, gif_actions)
+    return summary
 
 
 def _gif(out: Path, learner: Any, summary: dict[str, Any], n_actions: int) -> None:
@@ -395,7 +402,7 @@ def _report(out: Path, summary: dict[str, Any], as_json: bool) -> None:
 
 def _resume(opts: dict[str, Any]) -> None:
     from dedsctl.learning import ActionSpace, get_task
-    from dedsctl.learning.run import execute, learner_config, read_config, resume_run
+    from dedsctl.learning.run import learner_config, read_config, resume_run
 
     run = Path(opts["resume"])
     if opts["trials"] != 1 or opts["model_run"] or opts["force"]:
@@ -422,16 +429,8 @@ def _resume(opts: dict[str, Any]) -> None:
     try:
         _check_predicates(backend, sup)
         learner = resume_run(run, backend=backend, actions=actions, task=task, spec_path=spec_path, steps=opts["steps"])
-        bar = _Progress(learner.config.steps, learner.step_index, f"learning {task.name}", not opts["quiet"])
-        try:
-            summary = execute(run, learner, bar)
-        except KeyboardInterrupt:
-            bar.close()
-            _interrupted(run, learner)
-        finally:
-            bar.close()
-        if opts["gif_actions"] > 0:
-            _gif(run, learner, summary, opts["gif_actions"])
+        summary = _learn_with_progress(run, learner, task.name, learner.step_index, not opts["quiet"],
+                                       opts["gif_actions"])
     finally:
         backend.close()
     _report(run, summary, opts["as_json"])
