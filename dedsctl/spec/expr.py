@@ -20,6 +20,7 @@ figures and messages.
 from __future__ import annotations
 
 import re
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Generic, Protocol, TypeVar
@@ -45,17 +46,18 @@ class Algebra(Protocol, Generic[T]):
     def disj(self, a: T, b: T) -> T: ...
 
 
-class Expr:
+class Expr(ABC):
     """Base of the AST."""
 
     precedence = 9
 
+    @abstractmethod
     def names(self) -> frozenset[str]:
         """The predicate names the expression mentions."""
-        raise NotImplementedError  # pragma: no cover - abstract
 
+    @abstractmethod
     def evaluate(self, algebra: Algebra[T]) -> T:
-        raise NotImplementedError  # pragma: no cover - abstract
+        """Combine the leaves' values with ``algebra`` (sets, BDDs or booleans)."""
 
     def holds(self, valuation: Mapping[str, bool]) -> bool:
         """Evaluate on one assignment (used by brute-force checks and ``explain``)."""

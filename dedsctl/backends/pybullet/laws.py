@@ -25,6 +25,7 @@ conditioning of the measured joint angles.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -49,20 +50,23 @@ def _rotz(psi: float) -> Array:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-class Law:
+class Law(ABC):
     """Common interface of a bound law (a controller instance inside one execution)."""
 
     name = "law"
     moves: tuple[int, ...] = ()  # legs whose feet this law lifts
     covers: tuple[int, ...] = ()  # legs whose joints appear in this law's task
 
-    def activate(self) -> None: ...
+    def activate(self) -> None:  # noqa: B027 - optional hook, most laws need no set-up
+        """Called once when the composite starts (e.g. to plan a swing)."""
 
+    @abstractmethod
     def term(self, dt: float) -> TaskTerm:
-        raise NotImplementedError
+        """This tick's task: Jacobian rows over the 12 joints and the desired task increment."""
 
+    @abstractmethod
     def measured_potential(self) -> float | None:
-        raise NotImplementedError
+        """φ computed from the measured state, for the convergence monitor (None: no reference)."""
 
 
 class TripodContact(Law):
