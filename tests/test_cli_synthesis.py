@@ -164,3 +164,12 @@ def test_svg_without_debian_graphviz_uses_pygraphviz(monkeypatch, tmp_path, quad
     dotmod.render(dotmod.figure_dot(build_automaton(quadruped)), "svg", out)
     svg = out.read_text()
     assert "<svg" in svg and "10001" in svg
+
+
+@pytest.mark.parametrize(("value", "col"), [("p1 | | p2", 18), ('"p1 | | p2"', 19)])
+def test_expression_error_column_points_at_the_token(tmp_path, value, col):
+    """`    stable: ` is 12 characters; the second '|' is 5 more in (one more after a quote)."""
+    path = _write(tmp_path, QUAD.replace("stable: p1 | p2 | p3 | p4", f"stable: {value}"))
+    r = run("validate", path)
+    assert r.exit_code == 2
+    assert r.stderr.startswith(f"{path}:21:{col}: bad expression"), r.stderr

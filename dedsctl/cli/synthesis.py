@@ -12,10 +12,8 @@ import click
 
 from dedsctl import __version__
 from dedsctl.cli import main
-from dedsctl.errors import Position, UserError
 from dedsctl.export import atomic_write_text, check_new, figure_dot, render, to_faudes_gen
-from dedsctl.spec import Spec, load_spec
-from dedsctl.spec.expr import ExprSyntaxError, parse_expr
+from dedsctl.spec import Spec, load_spec, parse_selection
 from dedsctl.spec.model import SpecModel
 from dedsctl.synthesis import Supervisor, synthesize
 from dedsctl.synthesis.automaton import Automaton, build_automaton, load_automaton
@@ -23,17 +21,8 @@ from dedsctl.synthesis.automaton import Automaton, build_automaton, load_automat
 _SPEC = click.Path(dir_okay=False, path_type=Path)
 
 
-def _state_filter(sup_predicates: tuple[str, ...], text: str | None, space) -> object:
-    if text is None:
-        return None
-    try:
-        expr = parse_expr(text)
-    except ExprSyntaxError as err:
-        raise UserError(f"bad expression {text!r}: {err}", Position("--states", 1, err.offset + 1)) from None
-    unknown = sorted(expr.names() - set(sup_predicates))
-    if unknown:
-        raise UserError(f"unknown predicate {unknown[0]!r} (known: {', '.join(sup_predicates)})", Position("--states"))
-    return space.evaluate(expr)
+def _state_filter(predicates: tuple[str, ...], text: str | None, space) -> object:
+    return None if text is None else space.evaluate(parse_selection(text, predicates))
 
 
 def _summary(spec: Spec, sup: Supervisor, elapsed: float) -> str:

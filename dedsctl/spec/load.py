@@ -36,6 +36,18 @@ def spec_from_data(data: dict[str, Any], file: str = "<data>") -> Spec:
     return _build(Located(data=data, file=file))
 
 
+def parse_selection(text: str, predicates: tuple[str, ...] | list[str], source: str = "--states") -> Expr:
+    """Parse a state-selection expression given on the command line, checking its names."""
+    try:
+        expr = parse_expr(text)
+    except ExprSyntaxError as err:
+        raise UserError(f"bad expression {text!r}: {err}", Position(source, 1, err.offset + 1)) from None
+    unknown = sorted(expr.names() - set(predicates))
+    if unknown:
+        raise UserError(f"unknown predicate {unknown[0]!r} (known: {', '.join(predicates)})", Position(source))
+    return expr
+
+
 def _build(located: Located) -> Spec:
     data = located.data
     if not isinstance(data, dict):
@@ -157,7 +169,7 @@ def _check(spec: Spec, located: Located) -> None:
 
 def _quote_offset(located: Located, path: PathKey) -> int:
     """1 if the scalar at ``path`` was written quoted (its column points at the quote)."""
-    return 1 if (*path, "__value__") in located.positions and located.file != "<data>" else 0
+    return 1 if tuple(path) in located.quoted else 0
 
 
 def _check_binding(spec: Spec, fail, law_name: str, inp: list[str], out: list[str] | None, path: PathKey) -> None:

@@ -31,6 +31,9 @@ class Located:
     data: Any
     file: str
     positions: dict[PathKey, tuple[int, int]] = field(default_factory=dict)
+    quoted: set[PathKey] = field(default_factory=set)  # scalars written in quotes (their column is the quote's)
+    current: PathKey = ()
+    constructor: Any = field(default=None, repr=False)
 
     def position(self, path: PathKey) -> Position:
         """The position of ``path``, or of its nearest ancestor that has one."""
@@ -101,6 +104,9 @@ def loads_yaml(text: str, file: str = "<string>") -> Located:
 
 
 def _convert(node: yaml.Node, path: PathKey, located: Located, text: str) -> Any:
+    if located.constructor is None:
+        located.constructor = yaml.SafeLoader("")
+    located.current = path
     mark = node.start_mark
     located.positions[path] = (mark.line + 1, mark.column + 1)
     tag = node.tag or ""
@@ -140,9 +146,10 @@ def _scalar(node: yaml.Node, located: Located) -> Any:
     if tag.startswith("!"):
         raise _tag_hint(tag, node.start_mark, located.file)
     if tag.startswith(_STANDARD_TAG) or not tag:
-        constructor = yaml.SafeLoader("")
+        if isinstance(node, yaml.ScalarNode) and node.style in ("'", '"'):
+            located.quoted.add(located.current)
         try:
-            return constructor.construct_object(node, deep=True)
+            return located.constructor.construct_object(node, deep=True)
         except yaml.YAMLError as err:
             m = node.start_mark
             raise UserError(f"bad value: {err}", Position(located.file, m.line + 1, m.column + 1)) from None

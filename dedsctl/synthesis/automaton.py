@@ -77,15 +77,9 @@ class Automaton:
 
     def restricted(self, expr_text: str) -> Automaton:
         """The view of the states where ``expr_text`` holds (their actions keep all outcomes)."""
-        from dedsctl.spec.expr import ExprSyntaxError, parse_expr
+        from dedsctl.spec.load import parse_selection
 
-        try:
-            expr = parse_expr(expr_text)
-        except ExprSyntaxError as err:
-            raise UserError(f"bad expression {expr_text!r}: {err}", Position("--states", 1, err.offset + 1)) from None
-        unknown = sorted(expr.names() - set(self.predicates))
-        if unknown:
-            raise UserError(f"unknown predicate {unknown[0]!r} (known: {', '.join(self.predicates)})", Position("--states"))
+        expr = parse_selection(expr_text, self.predicates)
         keep = [s for s in self.states if expr.holds({p: s[i] == "1" for i, p in enumerate(self.predicates)})]
         text = expr_text if self.filter is None else f"({self.filter}) & ({expr_text})"
         return Automaton(self.name, self.predicates, self.controllers, tuple(keep),

@@ -89,10 +89,8 @@ class Supervisor:
         return self._group_index[(self.basis.effect_of(composite), laws)]
 
     def _guard(self, group: Group) -> StateSet:
-        out = self.space.const(True)
-        for law in group.guarded_laws:
-            out = out & self.guard_sets[law]
-        return out
+        gd = _guard_of(self.space, self.guard_sets, group)
+        return self.space.const(True) if gd is None else gd
 
     def enabled_set(self, group: Group) -> StateSet:
         """The supervisor states where the group's composites are enabled."""
@@ -221,6 +219,14 @@ class Supervisor:
         return None
 
 
+def _guard_of(space: StateSets, guard_sets: dict[str, StateSet], group: Group) -> StateSet | None:
+    """Where all the group's guarded laws may start (None: the group has no guard)."""
+    out = None
+    for law in sorted(group.guarded_laws):
+        out = guard_sets[law] if out is None else out & guard_sets[law]
+    return out
+
+
 def _enabled_union(space: StateSets, group_guards: list[tuple[Group, StateSet | None]],
                    good: dict[int, StateSet], z: StateSet, hit: dict[int, StateSet] | None = None) -> StateSet:
     """States of ``z`` where some group is enabled (and, with ``hit``, may end in the target)."""
@@ -248,15 +254,7 @@ def synthesize(spec: Spec, engine: str = "auto") -> Supervisor:
     marked = space.evaluate(spec.marked_expr) if spec.marked_expr is not None else None
     effects = sorted({g.effect for g in groups})
 
-    def guard(g: Group) -> StateSet | None:
-        if not g.guarded_laws:
-            return None
-        out = space.const(True)
-        for law in g.guarded_laws:
-            out = out & guard_sets[law]
-        return out
-
-    group_guards = [(g, guard(g)) for g in groups]
+    group_guards = [(g, _guard_of(space, guard_sets, g)) for g in groups]
     z = domain & safe
     removed: list[Removal] = []
     rounds = 0
