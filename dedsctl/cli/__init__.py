@@ -20,7 +20,7 @@ from dedsctl.errors import Note, UserError, one_line
 
 # Sibling modules that each add their commands to ``main``; a missing one is skipped
 # so that the synthesis commands work in an install without the simulator extras.
-_COMMAND_MODULES = ("synthesis", "simulate", "learn", "verify")
+_COMMAND_MODULES = ("synthesis", "simulate", "learn", "verify", "curriculum")
 
 
 class _Group(click.Group):

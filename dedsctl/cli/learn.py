@@ -2,6 +2,10 @@
 
     dedsctl learn --robot quadruped [--task turn-ccw] [--steps N] [--seed S] [--out DIR]
                   [--resume RUN] [--model RUN] [--force] [--no-supervisor] [--trials K --jobs J]
+    dedsctl learn --robot dexter --spec specs/dexter-stageN.yaml [--task mmi] [--episodes N]
+                  [--program NAME=RUN ...] [--eval-episodes N] [--seed S] [--out DIR] [--force]
+
+The second form is one stage run of an episodic robot (:mod:`dedsctl.learning.stage`).
 
 stdout carries only the result (the run directory, or the trials table), so the
 command composes in scripts; the progress bar (step, ε, rad/step) goes to stderr.
@@ -125,6 +129,11 @@ def _report(out: Path, summary: dict[str, Any], as_json: bool) -> None:
 @learner_options
 @json_option("print the summary as one JSON object instead of the path")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bar")
+@click.option("--episodes", type=click.IntRange(min=1), help="episodic robots (dexter): episodes [25]")
+@click.option("--program", "programs", multiple=True, metavar="NAME=RUN",
+              help="episodic robots: a learned program (run directory or program.json) used as an action")
+@click.option("--eval-episodes", type=click.IntRange(min=1), default=50, show_default=True,
+              help="episodic robots: achievable evaluation episodes per policy")
 def learn(**opts: Any) -> None:
     """Learn a task (default turn-ccw) on-line inside the DEDS supervisor; print the run directory."""
     from dedsctl.learning import get_task, trials
@@ -133,6 +142,13 @@ def learn(**opts: Any) -> None:
         raise UserError("--trials and --jobs must be at least 1")
     if opts["address"] and opts["executor"] != "ray":
         raise UserError("--address names a Ray cluster; it needs --executor ray")
+    if opts["robot"] and not opts["resume"]:
+        from dedsctl.learning.stage import is_episodic
+
+        if is_episodic(opts["robot"]) or opts["task_name"] == "mmi":
+            return _learn_stage(opts)
+    if opts["episodes"] or opts["programs"]:
+        raise UserError("--episodes and --program are for episodic robots (dexter)")
     if opts["resume"]:
         return _resume(opts)
     if not opts["robot"]:
@@ -244,3 +260,45 @@ def _resume(opts: dict[str, Any]) -> None:
         not opts["quiet"],
     )
     _report(run, summary, opts["as_json"])
+
+
+def _learn_stage(opts: dict[str, Any]) -> None:
+    """One stage run of an episodic robot (``--task mmi``); prints the run directory."""
+    from dedsctl.learning.rundir import default_run_dir
+    from dedsctl.learning.stage import StageConfig, check_task, run_stage
+    from dedsctl.outdir import check_claim
+
+    robot, task = opts["robot"], opts["task_name"] or "mmi"
+    check_task(robot, task)
+    for flag, given in (("--trials", opts["trials"] != 1), ("--model", opts["model_run"]),
+                        ("--no-supervisor", opts["no_supervisor"]), ("--steps", opts["steps"])):
+        if given:
+            raise UserError(f"{flag} is not for --task {task} (for several trials: dedsctl curriculum)")
+    if opts["spec"] is None:
+        raise UserError("--task mmi needs --spec (a stage of the robot, e.g. specs/dexter-stage1.yaml)")
+    programs = []
+    for text in opts["programs"]:
+        name, eq, run = text.partition("=")
+        if not eq or not name or not run:
+            raise UserError(f"--program wants NAME=RUN, not '{text}'")
+        programs.append((name, run))
+    out = Path(opts["out"]) if opts["out"] else default_run_dir(Path(opts["runs_dir"]), "dexter", task,
+                                                               opts["seed"])
+    check_claim(out, "run", opts["force"])  # refuse before the simulator starts
+    learning = {k: opts[k] for k in ("alpha", "gamma") if opts.get(k) is not None}
+    cfg = StageConfig(robot=robot, spec=str(opts["spec"]), out=str(out), task=task,
+                      episodes=opts["episodes"] or 25, seed=opts["seed"], programs=tuple(programs),
+                      eval_episodes=opts["eval_episodes"], force=opts["force"],
+                      figures=opts["gif_actions"] > 0, learning=learning)
+    quiet = opts["quiet"]
+    metrics = run_stage(cfg, (lambda s: None) if quiet else (lambda s: click.echo(s, err=True)))
+    for w in metrics.get("warnings", []):
+        click.echo(f"dedsctl: warning: {w}", err=True)
+    if opts["as_json"]:
+        click.echo(json.dumps({"run": str(out), "metrics": metrics}))
+        return
+    g, r, x = (metrics[f"{k}_eval"] for k in ("greedy", "reference", "random"))
+    click.echo(f"{metrics['program']}: greedy {g['success_rate']} ({g['mean_actions']} actions), reference "
+               f"{r['success_rate']} ({r['mean_actions']}), random {x['success_rate']} ({x['mean_actions']}) "
+               f"over {g['episodes']} achievable episodes", err=True)
+    click.echo(str(out))

@@ -243,16 +243,21 @@ class TrialExecutor(Protocol):
 
 @dataclass
 class LocalExecutor:
-    """A process pool of ``jobs`` workers on this machine (fork where available)."""
+    """A process pool of ``jobs`` workers on this machine (fork where available).
+
+    ``worker`` runs one trial and reports its outcome (module level, so it pickles); anything with
+    the ``index``, ``seed`` and ``out`` of a :class:`Trial` can be run (the curriculum's trials are).
+    """
 
     jobs: int = 1
+    worker: Callable[[Any], TrialOutcome] = run_local
 
     def run(self, trials: Sequence[Trial], on_done: Callable[[TrialOutcome], None]) -> list[TrialOutcome]:
         out: dict[int, TrialOutcome] = {}
         methods = multiprocessing.get_all_start_methods()
         ctx = multiprocessing.get_context("fork") if "fork" in methods else None
         with ProcessPoolExecutor(max_workers=max(1, min(self.jobs, len(trials))), mp_context=ctx) as pool:
-            futs = {pool.submit(run_local, t): t for t in trials}
+            futs = {pool.submit(self.worker, t): t for t in trials}
             for fut in as_completed(futs):
                 t = futs[fut]
                 try:

@@ -18,7 +18,7 @@ safety constraints, so only states the supervisor excludes otherwise could count
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -95,6 +95,69 @@ class Chooser:
         return actions[int(self.rng.integers(len(actions)))], "random"
 
 
+@dataclass
+class EpisodeOutcome:
+    """How one episode ended: the last state, the actions taken, violations, reaches to the distractor."""
+
+    state: dict[str, str]
+    actions: int
+    safety_violations: int
+    distractor_reaches: int
+
+
+def play_episode(
+    session: DexterSession,
+    stage: Stage,
+    chooser: Callable[[dict[str, str]], tuple[str | None, str]],
+    episode: int,
+    cap: int,
+    is_unsafe: Callable[[str], bool] | None = None,
+) -> Generator[dict[str, Any], None, EpisodeOutcome]:
+    """Run one episode (the session already reset) under ``chooser``; yield each step's record.
+
+    The episode ends when the goal predicate reads 1, after ``cap`` actions, or when the chooser
+    has no action.  A step whose action contains reach records ``reach_entity``: the entity its
+    target stream's stimulus was on before it ran (``window``: a reach to the distractor).
+    """
+    preds, goal = stage.program.state, stage.program.goal
+    state = session.observe(preds)
+    actions = violations = distractor = 0
+    while actions < cap and state[goal] != "1":
+        action, chosen_by = chooser(state)
+        if action is None:
+            break
+        started = time.perf_counter()
+        before = session.sim_steps
+        reach_entity = None
+        if "reach(" in action:
+            blob = session.body.select_blob(session.world.snapshot(), session.body.law_settings.reach_feature)
+            reach_entity = None if blob is None else blob.entity
+            distractor += reach_entity == "window"
+        result = session.execute(action)
+        nxt = session.observe(preds)
+        code = "".join(nxt[b.name] for b in preds)
+        unsafe = bool(is_unsafe(code)) if is_unsafe is not None else False
+        violations += unsafe
+        snap = session.world.snapshot()
+        yield {
+            "episode": episode,
+            "step": actions,
+            "state": "".join(state[b.name] for b in preds),
+            "action": action,
+            "next_state": code,
+            "converged": bool(result.get("converged", result.get("outcome") == "1")),
+            "sim_steps": session.sim_steps - before,
+            "wall_time": round(time.perf_counter() - started, 4),
+            "safety_violation": unsafe,
+            "chosen_by": chosen_by,
+            "reach_entity": reach_entity,
+            **session.body.diagnostics(None, snap),
+        }
+        actions += 1
+        state = nxt
+    return EpisodeOutcome(state, actions, violations, distractor)
+
+
 def run_episodes(
     robot_yaml: Path,
     programs_path: Path,
@@ -118,7 +181,6 @@ def run_episodes(
         is_unsafe = lambda code: not supervisor.is_admissible(code)  # noqa: E731
     cap = cap or stage.program.cap
     goal = stage.program.goal
-    preds = stage.program.state
     session = DexterSession(settings, stage.number, programs)
     totals = {
         "episodes": 0,
@@ -133,35 +195,8 @@ def run_episodes(
     try:
         for ep in range(episodes):
             presentation = session.reset(seed * 1000 + ep)
-            state = session.observe(preds)
-            actions = violations = 0
-            while actions < cap and state[goal] != "1":
-                action, chosen_by = chooser(state)
-                if action is None:
-                    break
-                started = time.perf_counter()
-                before = session.sim_steps
-                result = session.execute(action)
-                nxt = session.observe(preds)
-                code = "".join(nxt[b.name] for b in preds)
-                unsafe = bool(is_unsafe(code)) if is_unsafe is not None else False
-                violations += unsafe
-                snap = session.world.snapshot()
-                yield {
-                    "episode": ep,
-                    "step": actions,
-                    "state": "".join(state[b.name] for b in preds),
-                    "action": action,
-                    "next_state": code,
-                    "converged": bool(result.get("converged", result.get("outcome") == "1")),
-                    "sim_steps": session.sim_steps - before,
-                    "wall_time": round(time.perf_counter() - started, 4),
-                    "safety_violation": unsafe,
-                    "chosen_by": chosen_by,
-                    **session.body.diagnostics(None, snap),
-                }
-                actions += 1
-                state = nxt
+            outcome = yield from play_episode(session, stage, chooser, ep, cap, is_unsafe)
+            state, actions, violations = outcome.state, outcome.actions, outcome.safety_violations
             success = state[goal] == "1"
             totals["episodes"] += 1
             totals["achievable"] += presentation.achievable

@@ -1,0 +1,63 @@
+"""``dedsctl curriculum``: learn the stages of a curriculum in order, each using the programs before it.
+
+    dedsctl curriculum robots/dexter/curriculum.yaml --out DIR [--seed S] [--trials K --jobs J]
+                       [--episodes N] [--eval-episodes N] [--no-figures] [--force]
+
+stdout carries the stages x trials table and then the directory; progress goes to stderr.
+The work is :mod:`dedsctl.learning.curriculum`'s.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import click
+
+from dedsctl.cli import main
+from dedsctl.cli.options import json_option, seed_option
+from dedsctl.errors import UserError
+
+
+@main.command("curriculum")
+@click.argument("curriculum_file", type=click.Path(dir_okay=False))
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="the curriculum's directory")
+@seed_option
+@click.option("--trials", type=int, default=1, show_default=True, help="independent trials (seeds S, S+1, …)")
+@click.option("--jobs", type=int, default=1, show_default=True, help="trials run in parallel processes")
+@click.option("--episodes", type=click.IntRange(min=1), help="training episodes of every stage [the file's]")
+@click.option("--eval-episodes", type=click.IntRange(min=1),
+              help="achievable evaluation episodes per policy and stage [the file's, 50]")
+@click.option("--figures/--no-figures", default=True, show_default=True,
+              help="render each stage's camera snapshot and greedy GIF")
+@click.option("--force", is_flag=True, help="replace an earlier curriculum in --out")
+@click.option("--quiet", "-q", is_flag=True, help="no progress lines")
+@json_option("print the summary as one JSON object instead of the table")
+def curriculum(**opts: Any) -> None:
+    """Run a curriculum's stages in order (robots/dexter/curriculum.yaml); print the table."""
+    from dedsctl.learning.curriculum import run_curriculum
+    from dedsctl.outdir import check_claim
+
+    if opts["trials"] < 1 or opts["jobs"] < 1:
+        raise UserError("--trials and --jobs must be at least 1")
+    check_claim(opts["out"], "curriculum", opts["force"])
+    quiet = opts["quiet"]
+
+    def progress(s: str) -> None:
+        if not quiet:
+            click.echo(s, err=True)
+
+    def on_done(o: Any) -> None:
+        if not quiet:
+            click.echo(f"trial {o.index} (seed {o.seed}) done: {o.error or 'ok'}", err=True)
+
+    res = run_curriculum(opts["curriculum_file"], opts["out"], opts["seed"], opts["trials"], opts["jobs"],
+                         opts["episodes"], opts["force"], opts["eval_episodes"], opts["figures"],
+                         progress, on_done)
+    if opts["as_json"]:
+        click.echo(json.dumps({"run": str(res.parent), "aggregate": res.aggregate,
+                               "wall_seconds": res.wall_seconds}))
+        return
+    click.echo(res.table)
+    click.echo(f"{opts['trials']} trial(s) in {res.wall_seconds:.1f} s with {opts['jobs']} job(s)", err=True)
+    click.echo(str(res.parent))

@@ -1,0 +1,286 @@
+"""One stage run: learn a Dexter stage by the MMI, freeze its program, evaluate it, write its run directory.
+
+``dedsctl learn --robot dexter --spec specs/dexter-stageN.yaml --task mmi`` and every stage of
+``dedsctl curriculum`` come here.  The run directory (a ``run`` of :mod:`dedsctl.outdir`: marker,
+lock, ``--force`` replaces only a marked run, atomic writes) holds:
+
+* ``config.json``   the full configuration (stage, spec, seeds, settings, programs used and their
+  sha256, versions) -- what repeating the run needs;
+* ``episodes.jsonl`` one line per training episode (rewritten atomically after each);
+* ``program.json``  the frozen greedy policy as a program (:mod:`dedsctl.learning.programfile`);
+* ``metrics.json``  ``stage``, ``program``, ``episodes``, ``rewarded_episodes``, ``mmi_rewards``,
+  ``safety_violations``, ``greedy_eval``, ``reference_eval``, ``random_eval`` (see
+  :mod:`dedsctl.learning.episode_eval`), ``policy``, ``policy_chain``, ``program_outcomes`` and, in
+  stage 1, ``posture`` (Pr(θ_head | u = u₀), :mod:`dedsctl.learning.posture`);
+* the figures of :mod:`dedsctl.learning.episode_figures`.
+
+Stage 1's posture distribution is learned *during* training: after every episode in which track
+converged (the goal p_track read 1) the head posture is counted and the saccade draws from the
+updated distribution from the next episode on (the paper's Fig. 4b "after 25 training episodes").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections import Counter
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dedsctl.errors import UserError
+from dedsctl.fileio import atomic_write_bytes
+from dedsctl.learning import rundir
+from dedsctl.learning.episode_eval import EvalSettings, evaluate_stage
+from dedsctl.learning.posture import PostureDistribution
+
+EPISODES = "episodes.jsonl"
+PROGRAM = "program.json"
+EPISODIC_TASKS = ("mmi",)
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    """Everything one stage run needs (plain data: it pickles to a worker)."""
+
+    robot: str
+    spec: str
+    out: str
+    task: str = "mmi"
+    episodes: int = 25
+    seed: int = 0
+    programs: tuple[tuple[str, str], ...] = ()  # (NAME, RUN dir or program.json): learned programs used
+    eval_episodes: int = 50
+    force: bool = False
+    figures: bool = True  # the camera snapshot and the GIF need rendering (seconds)
+    learning: dict[str, Any] = field(default_factory=dict)  # EpisodicSettings fields beyond episodes
+
+
+def is_episodic(robot: str) -> bool:
+    """A robot with ``programs.yaml`` beside its ``robot.yaml`` learns in episodes (Dexter)."""
+    from dedsctl.backends.robots import find_robot
+
+    return (find_robot(robot).parent / "programs.yaml").is_file()
+
+
+def check_task(robot: str, task: str) -> None:
+    """Refuse, in one line, a task this robot cannot supply."""
+    episodic = is_episodic(robot)
+    if episodic and task not in EPISODIC_TASKS:
+        raise UserError(
+            f"robot '{robot}' learns in episodes: its task is {' or '.join(EPISODIC_TASKS)}, not '{task}'"
+        )
+    if not episodic and task in EPISODIC_TASKS:
+        raise UserError(f"task '{task}' needs an episodic robot with programs (dexter); '{robot}' has none")
+
+
+# ----------------------------------------------------------------------------- seams (tests replace these)
+def open_session(settings: Any, stage_number: int, programs: Mapping[str, Any]) -> Any:
+    from dedsctl.backends.pybullet.dexter.session import DexterSession
+
+    return DexterSession(settings, stage_number, programs)
+
+
+def train(session: Any, stage: Any, settings: Any, seed: int, on_episode: Callable[[Any], None]) -> Any:
+    from dedsctl.learning.episodic import train as mmi_train
+
+    return mmi_train(session, stage, settings, seed, on_episode=on_episode)
+
+
+# ----------------------------------------------------------------------------- the pieces
+@dataclass
+class Prepared:
+    settings: Any
+    programs_path: Path
+    programs: dict[str, Any]  # the session's: programs.yaml's, learned ones replacing theirs by name
+    stage: Any
+    supervisor: Any
+    learned: dict[str, str]  # NAME -> program.json used
+
+
+def learned_program_path(text: str) -> Path:
+    p = Path(text)
+    return p / PROGRAM if p.is_dir() else p
+
+
+def prepare(cfg: StageConfig) -> Prepared:
+    """Load robot, programs, stage, spec and supervisor; every problem a UserError before any physics."""
+    from dedsctl.backends.pybullet.dexter.episodes import check_spec, find_stage
+    from dedsctl.backends.pybullet.dexter.session import load_programs
+    from dedsctl.backends.pybullet.dexter.settings import load_settings
+    from dedsctl.backends.robots import find_robot
+    from dedsctl.spec import load_spec
+    from dedsctl.synthesis import synthesize
+
+    check_task(cfg.robot, cfg.task)
+    robot_yaml = find_robot(cfg.robot)
+    programs_path = robot_yaml.parent / "programs.yaml"
+    reference = load_programs(programs_path)
+    stage = find_stage(reference, programs_path, Path(cfg.spec))
+    loaded = load_spec(cfg.spec)
+    check_spec(stage, loaded, cfg.spec)
+    programs = dict(reference)
+    learned: dict[str, str] = {}
+    for name, text in cfg.programs:
+        prog = resolve_program(f"{name}={text}")
+        if prog.name == stage.program.name:
+            raise UserError(f"--program {name}: that is this stage's own program, not one it uses")
+        if prog.name not in reference:
+            raise UserError(f"--program {name}: no program of that name in {programs_path.name}")
+        if not prog.features and reference[prog.name].features:  # feature rebinding comes with the name
+            prog = dataclasses.replace(prog, features=dict(reference[prog.name].features))
+        programs[prog.name] = prog
+        learned[prog.name] = str(learned_program_path(text))
+    return Prepared(load_settings(robot_yaml), programs_path, programs, stage, synthesize(loaded), learned)
+
+
+def resolve_program(arg: str) -> Any:
+    from dedsctl.learning.programfile import resolve_program_arg
+
+    return resolve_program_arg(arg)
+
+
+def chain_of(policy: Mapping[str, str], steps: list[dict[str, Any]], start: str, goal_index: int,
+             limit: int = 20) -> list[dict[str, Any]]:
+    """The greedy policy's chain of actions from ``start``: each action's most frequent next state in
+    training (ties: the first seen); it ends at the goal (1), a state without policy, or a loop."""
+    nexts: dict[tuple[str, str], Counter[str]] = {}
+    for s in steps:
+        nexts.setdefault((s["state"], s["action"]), Counter())[s["next"]] += 1
+    chain: list[dict[str, Any]] = []
+    seen = set()
+    state = start
+    while len(chain) < limit and state[goal_index] != "1" and state in policy and state not in seen:
+        seen.add(state)
+        action = policy[state]
+        counts = nexts.get((state, action))
+        nxt = counts.most_common(1)[0][0] if counts else None
+        chain.append({"state": state, "action": action, "next": nxt})
+        if nxt is None:
+            break
+        state = nxt
+    return chain
+
+
+def mmi_rewards(episodes: list[Any]) -> dict[str, Any]:
+    per = [float(e.reward) for e in episodes]
+    values = Counter(str(int(r)) if float(r).is_integer() else str(r) for e in episodes for r in
+                     (s.get("reward", 0) for s in e.steps) if r)
+    return {"total": sum(per), "per_episode": per, "paid_steps_by_value": dict(sorted(values.items()))}
+
+
+def _record(e: Any) -> dict[str, Any]:
+    return dataclasses.asdict(e) if dataclasses.is_dataclass(e) else dict(e)
+
+
+# ----------------------------------------------------------------------------- the run
+def run_stage(cfg: StageConfig, progress: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
+    """Make the stage run ``cfg.out``; returns its metrics."""
+    from dedsctl.learning.episodic import EpisodicSettings
+
+    prep = prepare(cfg)
+    settings = EpisodicSettings(**{**cfg.learning, "episodes": cfg.episodes})
+    out = Path(cfg.out)
+    rundir.claim_new(out, "run", cfg.force)
+    t0 = time.perf_counter()
+    try:
+        config = {
+            "kind": "stage", "robot": cfg.robot, "task": cfg.task, "spec": str(cfg.spec),
+            "spec_sha256": _sha(cfg.spec), "stage": prep.stage.number, "program": prep.stage.program.name,
+            "seed": cfg.seed, "learning": dataclasses.asdict(settings), "eval_episodes": cfg.eval_episodes,
+            "programs": {n: {"path": p, "sha256": _sha(p)} for n, p in prep.learned.items()},
+            "programs_yaml": str(prep.programs_path), "figures": cfg.figures, "versions": rundir.versions(),
+        }
+        rundir.atomic_write_json(out / rundir.CONFIG, config)
+        session = open_session(prep.settings, prep.stage.number, prep.programs)
+        try:
+            metrics = _learn_and_evaluate(cfg, prep, settings, session, out, progress)
+        finally:
+            session.close()
+        metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
+        rundir.atomic_write_json(out / rundir.METRICS, metrics)
+    finally:
+        rundir.release(out)
+    return metrics
+
+
+def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session: Any, out: Path,
+                        progress: Callable[[str], None]) -> dict[str, Any]:
+    from dedsctl.learning import episode_figures as figs
+
+    stage = prep.stage
+    names = [b.name for b in stage.program.state]
+    posture = None
+    direction = None
+    if stage.number == 1:
+        posture = PostureDistribution(session.body.saccade_postures)
+        session.body.saccade_weights = posture.weights
+        direction = prep.settings.raw["experimenter"]["stage1"]["direction"]
+    before_bits = posture.entropy_bits() if posture is not None else 0.0
+    lines: list[bytes] = []
+
+    def on_episode(rec: Any) -> None:
+        if posture is not None and rec.success:  # track converged: where the head looks now
+            snap = session.world.snapshot()
+            posture.observe(snap.q[session.body.cols["head"]])
+            session.body.saccade_weights = posture.weights
+        lines.append(json.dumps(_record(rec), allow_nan=False).encode() + b"\n")
+        atomic_write_bytes(out / EPISODES, b"".join(lines))
+        progress(f"episode {rec.episode + 1}/{settings.episodes}: {rec.actions} actions, "
+                 f"reward {rec.reward:g}")
+
+    t_train = time.perf_counter()
+    result = train(session, stage, settings, cfg.seed, on_episode)
+    train_seconds = time.perf_counter() - t_train
+    episodes = list(result.episodes)
+    steps = [s for e in episodes for s in e.steps]
+    write_program(out / PROGRAM, stage, result, cfg.spec)
+    progress(f"evaluating over {cfg.eval_episodes} achievable episodes (greedy, reference, random)")
+    t_eval = time.perf_counter()
+    evals = evaluate_stage(
+        session, stage, result.greedy, prep.supervisor, cfg.seed, EvalSettings(episodes=cfg.eval_episodes),
+        exclude_seeds=[e.seed for e in episodes],
+        is_unsafe=lambda code: not prep.supervisor.is_admissible(code),
+    )
+    eval_seconds = time.perf_counter() - t_eval
+    start = "X" * len(names)
+    goal_index = names.index(stage.program.goal)
+    metrics: dict[str, Any] = {
+        "stage": stage.number,
+        "program": stage.program.name,
+        "episodes": len(episodes),
+        "achievable_episodes": sum(bool(e.achievable) for e in episodes),
+        "rewarded_episodes": sum(bool(e.rewarded) for e in episodes),
+        "successful_episodes": sum(bool(e.success) for e in episodes),
+        "mmi_rewards": mmi_rewards(episodes),
+        "safety_violations": sum(int(e.safety_violations) for e in episodes),
+        "distractor_reaches": sum(s.get("entity") == "window" and "reach(" in s["action"] for s in steps),
+        **evals,
+        "policy": dict(sorted(result.greedy.items())),
+        "policy_chain": chain_of(result.greedy, steps, start, goal_index),
+        "program_outcomes": result.program_outcomes,
+        "predicates": names,
+        "programs_used": prep.learned,
+        "train_seconds": round(train_seconds, 1),
+        "eval_seconds": round(eval_seconds, 1),
+    }
+    if posture is not None:
+        metrics["posture"] = {**posture.summary(direction, before_bits), "learned_during_training": True}
+    progress("figures")
+    metrics["warnings"] = figs.write_all(out, metrics, episodes, steps, session, stage, result.greedy,
+                                         cfg.seed, render=cfg.figures)
+    return metrics
+
+
+def write_program(path: Path, stage: Any, result: Any, spec: str) -> None:
+    from dedsctl.learning.programfile import write_program as write
+
+    write(path, stage=stage, result=result, spec=spec)
+
+
+def _sha(path: str | Path) -> str | None:
+    from dedsctl.fileio import file_sha256
+
+    return file_sha256(path)

@@ -1,0 +1,22 @@
+# The curriculum of Hart, Sen & Grupen (§VI): three stages, each learning one program by the MMI and
+# handing it on as one action of the next (docs/dexter.md, "Curriculum").
+#   dedsctl curriculum robots/dexter/curriculum.yaml --out runs/curriculum [--trials 10 --jobs 2]
+robot: dexter
+evaluation:
+  episodes: 50                # achievable episodes per policy (greedy, reference, random) and stage
+stages:
+  - name: SaccadeTrack        # stage 1 (Fig. 3): S1 = (p_saccade, p_track)
+    spec: ../../specs/dexter-stage1.yaml
+    task: mmi
+    episodes: 25
+    programs: []
+  - name: ReachGrab           # stage 2 (Fig. 6): SaccadeTrack learned in stage 1 is one action
+    spec: ../../specs/dexter-stage2.yaml
+    task: mmi
+    episodes: 25
+    programs: [SaccadeTrack]
+  - name: VisualInspect       # stage 3 (Fig. 9; its caption says 50 episodes, the text 25 for the others)
+    spec: ../../specs/dexter-stage3.yaml
+    task: mmi
+    episodes: 25
+    programs: [ReachGrab]

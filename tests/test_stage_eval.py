@@ -1,0 +1,208 @@
+"""Evaluation of a stage's policies (no physics), a stage run's directory and metrics (a stand-in train),
+the posture distribution, and one short physics stage-1 run."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+from dexter_fake import DIRECTION, SACCADE, TRACK, FakeSession, fake_train
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dedsctl.errors import UserError
+from dedsctl.learning import episode_eval as ev
+from dedsctl.learning.posture import PostureDistribution
+
+pytest.importorskip("pybullet", reason="the Dexter stage code imports the PyBullet session")
+
+from dedsctl.backends.pybullet.dexter.episodes import Stage  # noqa: E402
+from dedsctl.backends.pybullet.dexter.session import PredicateBinding, Program, Rule  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+STAGE1 = ROOT / "specs" / "dexter-stage1.yaml"
+ACTIONS = (SACCADE, TRACK)
+
+
+def toy_stage() -> Stage:
+    rules = (Rule({"p_track": ("1",)}, "stop"), Rule({"p_track": ("-",)}, SACCADE), Rule({}, TRACK))
+    state = (PredicateBinding("p_saccade", "saccade", ("head",)), PredicateBinding("p_track", "track", ("motion",)))
+    return Stage(1, Program("SaccadeTrack", "p_track", ACTIONS, rules, state, cap=4))
+
+
+# ----------------------------------------------------------------------------- evaluation, no physics
+def test_the_three_policies_play_the_same_achievable_fresh_seeds():
+    session = FakeSession()
+    training = [ev.EVAL_SEED_BASE + 7 * 100_000 + k for k in range(5)]  # a collision is skipped
+    out = ev.evaluate_stage(session, toy_stage(), {"XX": TRACK}, None, 7, ev.EvalSettings(episodes=6),
+                            exclude_seeds=training)
+    seeds_played = session.resets
+    drawn = out["greedy_eval"]["drawn"]
+    probe, played = seeds_played[:drawn], seeds_played[drawn:]
+    achievable = [s for s in probe if s % 3]
+    assert len(achievable) == 6 and probe[-1] % 3  # drawn until 6 achievable ones
+    assert played == achievable * 3  # greedy, reference, random: the same episodes
+    assert not set(probe) & set(training)
+    for name in ("greedy_eval", "reference_eval", "random_eval"):
+        assert out[name]["episodes"] == 6 and out[name]["drawn"] == drawn
+    assert out["greedy_eval"]["success_rate"] == 1.0 and out["greedy_eval"]["mean_actions"] == 1.0
+    assert out["greedy_eval"]["fallbacks"] == 0
+    assert out["reference_eval"]["success_rate"] == 1.0 and out["reference_eval"]["mean_actions"] == 1.0
+    # random: a saccade first costs one more action; its mean lies between 1 and the cap
+    assert 1.0 <= out["random_eval"]["mean_actions"] <= 4.0
+    assert out["random_eval"]["success_rate"] == 1.0
+
+
+def test_an_unseen_state_takes_the_counted_fallback_and_a_bad_policy_fails():
+    session = FakeSession()
+    out = ev.evaluate_stage(session, toy_stage(), {"XX": SACCADE, "1X": SACCADE}, None, 1,
+                            ev.EvalSettings(episodes=4))
+    g = out["greedy_eval"]
+    assert g["success_rate"] == 0.0 and g["mean_actions"] == 4.0  # saccades to the cap, never tracks
+    assert g["fallbacks"] == 0
+    out = ev.evaluate_stage(FakeSession(), toy_stage(), {}, None, 1, ev.EvalSettings(episodes=4))
+    assert out["greedy_eval"]["fallbacks"] >= 4  # every first state unseen
+
+
+def test_random_draws_only_enabled_actions():
+    class Sup:
+        basis = types.SimpleNamespace(find=lambda a: a)
+
+        @staticmethod
+        def is_enabled(code, a):
+            return a == TRACK or code != "XX"
+
+    enabled = ev.Enabled(ACTIONS, ["p_saccade", "p_track"], Sup())
+    ch = ev.RandomChooser(enabled, 0)
+    assert {ch({"p_saccade": "X", "p_track": "X"})[0] for _ in range(50)} == {TRACK}
+    assert {ch({"p_saccade": "1", "p_track": "-"})[0] for _ in range(200)} == set(ACTIONS)
+
+
+def test_too_few_achievable_seeds_are_reported_not_invented():
+    session = FakeSession()
+    session.reset = lambda s: types.SimpleNamespace(achievable=False)  # type: ignore[method-assign]
+    seeds, drawn = ev.achievable_seeds(session, ev.eval_seeds(0), 5, 30)
+    assert seeds == [] and drawn == 30
+
+
+# ----------------------------------------------------------------------------- the posture distribution
+def test_posture_distribution_starts_uniform_and_peaks_where_track_converged():
+    post = PostureDistribution(FakeSession().body.saccade_postures)
+    n = len(post.postures)
+    assert math.isclose(post.entropy_bits(), math.log2(n))
+    for _ in range(5):
+        post.observe(DIRECTION)
+    assert post.peak_error_deg(DIRECTION) < 1e-9
+    assert post.entropy_bits() < math.log2(n) / 2
+    assert math.isclose(post.weights.sum(), 1.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1.2, 1.2), st.floats(-0.5, 1.1)), min_size=1, max_size=20))
+def test_posture_weights_stay_a_distribution_and_entropy_never_exceeds_uniform(points):
+    post = PostureDistribution(FakeSession().body.saccade_postures)
+    for p in points:
+        k = post.observe(p)
+        d = np.linalg.norm(post.postures - np.asarray(p), axis=1)
+        assert d[k] == d.min()
+    assert math.isclose(post.weights.sum(), 1.0) and (post.weights > 0).all()
+    assert post.entropy_bits() <= math.log2(len(post.postures)) + 1e-9
+
+
+# ----------------------------------------------------------------------------- a stage run, stand-in train
+@pytest.fixture
+def stand_in(monkeypatch):
+    """mmi's train() and program writer replaced by the stand-in (no physics)."""
+    from dedsctl.learning import stage
+
+    if "dedsctl.learning.episodic" not in sys.modules:
+        try:
+            import dedsctl.learning.episodic  # noqa: F401
+        except ImportError:  # before mmi's engine is merged: its documented settings
+            from dataclasses import dataclass
+
+            @dataclass(frozen=True)
+            class EpisodicSettings:
+                alpha: float = 0.1
+                gamma: float = 0.8
+                epsilon: float = 0.2
+                episodes: int = 25
+                cap: int = 20
+                catalog_scope: str = "episode"
+
+            monkeypatch.setitem(sys.modules, "dedsctl.learning.episodic",
+                                types.SimpleNamespace(EpisodicSettings=EpisodicSettings))
+    monkeypatch.setattr(stage, "open_session", lambda *a: FakeSession())
+    monkeypatch.setattr(stage, "train", fake_train)
+    monkeypatch.setattr(stage, "write_program", lambda path, stage, result, spec: path.write_text(
+        json.dumps({"policy": result.greedy})))
+    return stage
+
+
+def cfg(stage, out, **kw):
+    return stage.StageConfig(robot="dexter", spec=str(STAGE1), out=str(out), episodes=6, seed=2,
+                             eval_episodes=3, figures=False, **kw)
+
+
+def test_a_stage_run_writes_its_directory_and_metrics(stand_in, tmp_path):
+    out = tmp_path / "s1"
+    m = stand_in.run_stage(cfg(stand_in, out))
+    disk = json.loads((out / "metrics.json").read_text())
+    assert disk["stage"] == 1 == m["stage"]
+    for key in ("stage", "program", "episodes", "rewarded_episodes", "mmi_rewards", "safety_violations",
+                "greedy_eval", "reference_eval", "random_eval", "policy", "policy_chain", "program_outcomes",
+                "posture"):
+        assert key in disk, key
+    for key in ("greedy_eval", "reference_eval", "random_eval"):
+        assert set(disk[key]) >= {"episodes", "success_rate", "mean_actions"}
+    assert disk["program"] == "SaccadeTrack" and disk["episodes"] == 6
+    eps = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert len(eps) == 6 and disk["rewarded_episodes"] == sum(e["rewarded"] for e in eps)
+    assert disk["mmi_rewards"]["total"] == sum(e["reward"] for e in eps)
+    assert disk["policy_chain"][0] == {"state": "XX", "action": TRACK, "next": "X1"}
+    post = disk["posture"]
+    assert post["learned_during_training"] and post["observations"] == sum(e["success"] for e in eps)
+    assert post["peak_error_deg"] < 10 and post["entropy_bits_after"] < post["entropy_bits_before"]
+    config = json.loads((out / "config.json").read_text())
+    assert config["seed"] == 2 and config["learning"]["episodes"] == 6 and config["spec_sha256"]
+    for f in ("program.json", "policy.dot", "episodes.png", "posture.png"):
+        assert (out / f).is_file(), f
+    assert (out / ".dedsctl-run").is_file()
+
+
+def test_stage_run_directory_rules(stand_in, tmp_path):
+    out = tmp_path / "s1"
+    out.mkdir()
+    (out / "mine.txt").write_text("a user's file")
+    with pytest.raises(UserError, match="not a dedsctl learning run"):
+        stand_in.run_stage(cfg(stand_in, out))
+    assert (out / "mine.txt").read_text() == "a user's file"
+    run = tmp_path / "run"
+    stand_in.run_stage(cfg(stand_in, run))
+    with pytest.raises(UserError, match="already holds a run"):
+        stand_in.run_stage(cfg(stand_in, run))
+    first = json.loads((run / ".dedsctl-run").read_text())["run_id"]
+    stand_in.run_stage(cfg(stand_in, run, force=True))
+    assert json.loads((run / ".dedsctl-run").read_text())["run_id"] != first
+
+
+def test_a_program_of_the_stage_itself_or_unknown_is_refused(stand_in, tmp_path, monkeypatch):
+    prog = toy_stage().program
+    monkeypatch.setattr(stand_in, "resolve_program", lambda arg: prog)
+    with pytest.raises(UserError, match="this stage's own program"):
+        stand_in.prepare(cfg(stand_in, tmp_path / "x", programs=(("SaccadeTrack", "somewhere"),)))
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_task_the_robot_cannot_supply_is_refused():
+    from dedsctl.learning.stage import check_task
+
+    with pytest.raises(UserError, match="learns in episodes"):
+        check_task("dexter", "turn-ccw")
+    with pytest.raises(UserError, match="needs an episodic robot"):
+        check_task("quadruped", "mmi")
