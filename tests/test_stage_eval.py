@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import types
 from pathlib import Path
 
 import numpy as np
 import pytest
-from dexter_fake import DIRECTION, SACCADE, TRACK, FakeSession, fake_train
+from dexter_fake import DIRECTION, SACCADE, TRACK, FakeSession, install_stand_in
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -31,7 +30,8 @@ ACTIONS = (SACCADE, TRACK)
 
 def toy_stage() -> Stage:
     rules = (Rule({"p_track": ("1",)}, "stop"), Rule({"p_track": ("-",)}, SACCADE), Rule({}, TRACK))
-    state = (PredicateBinding("p_saccade", "saccade", ("head",)), PredicateBinding("p_track", "track", ("motion",)))
+    state = (PredicateBinding("p_saccade", "saccade", ("head",)),
+             PredicateBinding("p_track", "track", ("motion",)))
     return Stage(1, Program("SaccadeTrack", "p_track", ACTIONS, rules, state, cap=4))
 
 
@@ -117,31 +117,7 @@ def test_posture_weights_stay_a_distribution_and_entropy_never_exceeds_uniform(p
 # ----------------------------------------------------------------------------- a stage run, stand-in train
 @pytest.fixture
 def stand_in(monkeypatch):
-    """mmi's train() and program writer replaced by the stand-in (no physics)."""
-    from dedsctl.learning import stage
-
-    if "dedsctl.learning.episodic" not in sys.modules:
-        try:
-            import dedsctl.learning.episodic  # noqa: F401
-        except ImportError:  # before mmi's engine is merged: its documented settings
-            from dataclasses import dataclass
-
-            @dataclass(frozen=True)
-            class EpisodicSettings:
-                alpha: float = 0.1
-                gamma: float = 0.8
-                epsilon: float = 0.2
-                episodes: int = 25
-                cap: int = 20
-                catalog_scope: str = "episode"
-
-            monkeypatch.setitem(sys.modules, "dedsctl.learning.episodic",
-                                types.SimpleNamespace(EpisodicSettings=EpisodicSettings))
-    monkeypatch.setattr(stage, "open_session", lambda *a: FakeSession())
-    monkeypatch.setattr(stage, "train", fake_train)
-    monkeypatch.setattr(stage, "write_program", lambda path, stage, result, spec: path.write_text(
-        json.dumps({"policy": result.greedy})))
-    return stage
+    return install_stand_in(monkeypatch)
 
 
 def cfg(stage, out, **kw):
