@@ -209,7 +209,49 @@ class DexterSession:
         )
         ex = self.runtime.execute(bound)
         self.sim_steps += ex.sim_steps
-        return {"converged": ex.converged, "sim_steps": ex.sim_steps}
+        acted = self.acted_on(bound)
+        controllers = [
+            {"controller": c.name, "law": c.law, "input": list(c.input), "bound": b.name, "entity": e}
+            for c, b, e in zip(parsed.controllers, bound.controllers, acted, strict=True)
+        ]
+        return {"converged": ex.converged, "sim_steps": ex.sim_steps, "controllers": controllers}
+
+    def acted_on(self, composite: Composite) -> list[str | None]:
+        """Per controller, the entity (a body of the world) it acted on, measured now -- what the MMI's
+        per-entity catalogs are keyed by: track/cond, the object whose blob of its feature it selects (the
+        blue patch belongs to the ball); grab, the body both fingertips press on; reach, the saturated
+        entity its target was triangulated from (the nearest in direction from the shoulder); else None."""
+        from dedsctl.backends.pybullet.dexter.sensors import entity_geometry
+
+        state = self.world.snapshot()
+        by_uid = {uid: name for name, uid in self.world.ids.items()}
+        geometry = entity_geometry(self.world)
+        owner = {ent: by_uid.get(g[3]) for ent, g in geometry.items()}
+        out: list[str | None] = []
+        for c in composite.controllers:
+            kind = self.body.law_for(c.law).kind if c.law in self.body.law_kinds else None
+            entity = None
+            if kind in ("track", "cond"):
+                blob = self.body.select_blob(state, c.input[0])
+                entity = owner.get(blob.entity) if blob is not None else None
+                if kind == "cond" and self.body.held_point(state, c.input[0]) is None:
+                    entity = None
+            elif kind == "grab":
+                uid = self.body.grasped_body(state)
+                entity = by_uid.get(uid) if uid is not None else None
+            elif kind == "reach" and self.body.memory.reach_target is not None:
+                shoulder = np.asarray(self.body.law_settings.workspace[:3])
+                aim = self.body.memory.reach_target - shoulder
+                feature = self.settings.features.get(self.body.law_settings.reach_feature)
+                best = None
+                for ent in feature.entities if feature is not None else ():
+                    d = geometry[ent][0] - shoulder
+                    cos = float(aim @ d / (np.linalg.norm(aim) * np.linalg.norm(d) + 1e-12))
+                    if best is None or cos > best[0]:
+                        best = (cos, owner.get(ent))
+                entity = best[1] if best is not None else None
+            out.append(entity)
+        return out
 
     def run_program(self, name: str, cap: int | None = None) -> dict[str, Any]:
         """Run program ``name`` to its goal or its cap; its predicate then reads the goal's value."""
@@ -219,17 +261,20 @@ class DexterSession:
         self.features = {**prog.features, **saved}
         actions = 0
         state = self.observe(preds)
+        steps = []  # its own level's steps: what the MMI reads its inner events from
         while actions < (cap or prog.cap) and state[prog.goal] != "1":
             choice = prog.choose(state)
             if choice is None:
                 break
-            self.execute(choice)
+            result = self.execute(choice)
             actions += 1
-            state = self.observe(preds)
+            nxt = self.observe(preds)
+            steps.append({"action": choice, "state": state, "next": nxt, "result": result})
+            state = nxt
         value = P(state[prog.goal])
         self.outcomes[name] = P.NO_REFERENCE if value is P.UNKNOWN else value
         self.features = saved
-        return {"program": name, "actions": actions, "outcome": self.outcomes[name].value}
+        return {"program": name, "actions": actions, "outcome": self.outcomes[name].value, "steps": steps}
 
     def close(self) -> None:
         self.world.close()

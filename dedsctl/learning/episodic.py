@@ -1,0 +1,342 @@
+"""Episodic tabular Q(s, a) under the supervisor, paid by the MMI (Hart, Sen & Grupen, §V-VI).
+
+One stage of the curriculum: 25 episodes (``episodes``), each with a reset and the experimenter's new
+presentation (its own seed from the run seed: :func:`episode_seed`).  In state s (the four-valued
+predicate values in spec order, e.g. ``"X0-"``) the robot picks, ε-greedily (constant ε = 0.2), among
+the actions the supervisor synthesized from the stage's spec enables at s and that are in the stage's
+action set A_i; ties of the greedy choice are broken uniformly.  After the action the one-step update
+
+    Q(s, a) ← Q(s, a) + α (r + γ max_{a' enabled at s'} Q(s', a') − Q(s, a))      (α 0.1, γ 0.8)
+
+with r the level's MMI reward (:mod:`dedsctl.learning.mmi`) measured by the session.  An episode ends
+
+* when the current level's own laws earn a new reward (the paper: "when the current level of the
+  hierarchy receives a new reward not in the catalog") or its goal predicate reads 1 (absorbing: the
+  update does not bootstrap from s'), or
+* at the action cap (20 actions of its level; a time limit, so the last update bootstraps), or when the
+  supervisor enables nothing at s.
+
+A program used as an action counts as one action of this level whatever it does inside (Fig. 1).
+A safety violation is the project's one rule for Dexter (it cannot fall): a next state the supervisor
+does not contain; it is counted, and the episode then ends because nothing is enabled there.
+Every random choice comes from numpy Generators seeded from ``seed``.  No simulator is imported here:
+the session (a DexterSession or anything with ``reset/observe/execute/programs``) brings it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dedsctl.errors import UserError
+from dedsctl.learning.mmi import (
+    CATALOG_SCOPES,
+    Catalogs,
+    control_events,
+    level_discovery,
+    level_reward,
+    pay_events,
+)
+
+#: the stream of the exploration Generator (episodes' seeds use the episode's index)
+EXPLORATION_STREAM = 2**31 - 1
+
+
+@dataclass(frozen=True)
+class EpisodicSettings:
+    """The paper's numbers (§VI) as settings."""
+
+    alpha: float = 0.1
+    gamma: float = 0.8
+    epsilon: float = 0.2
+    episodes: int = 25
+    cap: int = 20
+    catalog_scope: str = "episode"  # episode | lifetime (dedsctl.learning.mmi)
+    pay_programs: bool = True  # a chosen program's outcome event pays this level (never ends its episode)
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "gamma", "epsilon"):
+            v = getattr(self, name)
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not math.isfinite(v)
+                or not 0 <= v <= 1
+            ):
+                raise UserError(f"{name} must be a number in [0, 1], not {v!r}")
+        for name in ("episodes", "cap"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise UserError(f"{name} must be a positive integer, not {v!r}")
+        if self.catalog_scope not in CATALOG_SCOPES:
+            raise UserError(
+                f"catalog_scope is one of {', '.join(CATALOG_SCOPES)}, not {self.catalog_scope!r}"
+            )
+
+
+@dataclass
+class EpisodeRecord:
+    episode: int
+    seed: int  # what session.reset() was given
+    achievable: bool  # the experimenter presented what the goal needs
+    actions: int
+    reward: float  # the level's MMI reward summed over the episode
+    rewarded: bool  # it ended in a new reward of the level's own laws
+    success: bool  # the goal predicate read 1 at its end
+    safety_violations: int
+    steps: list[dict[str, Any]]  # state, action, next, reward, entity, events, chosen_by, safety_violation
+    goal_value: str = "X"  # the goal predicate's value at its end
+
+
+@dataclass
+class TrainingResult:
+    q: dict[str, dict[str, float]]
+    greedy: dict[str, str]  # state string -> action
+    episodes: list[EpisodeRecord]
+    program_outcomes: dict[str, dict[str, int]]  # program action -> its outcome counts {-, 0, 1}
+    goal_outcomes: dict[str, int] = field(default_factory=dict)  # the goal's final value {-, 0, 1} (X as -)
+
+
+@dataclass(frozen=True)
+class LearningStage:
+    """What train() needs of a stage: the synthesized supervisor, the stage's predicates/actions/goal (its
+    program in ``robots/dexter/programs.yaml``) and every law's and program's feedback kind."""
+
+    number: int
+    name: str  # the program this stage learns (SaccadeTrack, ReachGrab, VisualInspect)
+    spec: Any  # the loaded Spec
+    spec_path: Path
+    predicates: tuple[Any, ...]  # PredicateBinding, in spec order
+    actions: tuple[str, ...]  # A_i
+    goal: str
+    supervisor: Any
+    feedback: dict[str, str]  # law or program name -> direct | indirect, over the stage and its programs
+    features: dict[str, str] = field(default_factory=dict)  # rebinding when the learned program runs later
+    cap: int = 20
+
+    def code(self, state: Mapping[str, str]) -> str:
+        return "".join(state[b.name] for b in self.predicates)
+
+    def enabled(self, code: str) -> list[str]:
+        """A_i ∩ the supervisor's enabled actions at ``code``, in the supervisor's order."""
+        return [c.name for c in self.supervisor.enabled(code) if c.name in self.actions]
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    """Episode ``episode``'s presentation seed (32 bits) from the run seed: independent streams."""
+    return int(np.random.SeedSequence((int(seed), int(episode))).generate_state(1)[0])
+
+
+def spec_feedback(spec: Any) -> dict[str, str]:
+    out = {str(k): str(v.feedback) for k, v in spec.laws.items()}
+    out.update({str(k): str(v.feedback) for k, v in spec.programs.items()})
+    return out
+
+
+def merged_feedback(spec: Any, programs: Mapping[str, Any], base: Path) -> dict[str, str]:
+    """The feedback of the stage's laws and programs and, recursively, of its programs' specs (their
+    inner events are judged by the spec they were written for); a name direct in one and indirect in
+    another is an error."""
+    from dedsctl.spec import load_spec
+
+    out: dict[str, str] = {}
+    seen: set[Path] = set()
+
+    def add(spec: Any, where: str) -> None:
+        for name, kind in spec_feedback(spec).items():
+            if out.setdefault(name, kind) != kind:
+                raise UserError(f"{where}: '{name}' is {kind} here but {out[name]} in another stage's spec")
+        for pname in spec.programs:
+            prog = programs.get(pname)
+            if prog is None or not getattr(prog, "spec", None):
+                continue
+            path = (base / prog.spec).resolve()
+            if path not in seen:
+                seen.add(path)
+                add(load_spec(path), str(path))
+
+    add(spec, "<stage spec>")
+    return out
+
+
+def load_stage(
+    spec_path: str | Path, programs: Mapping[str, Any], programs_path: str | Path
+) -> LearningStage:
+    """The stage written for ``spec_path`` in ``programs_path`` (programs.yaml), its spec checked and its
+    supervisor synthesized; ``programs`` are the session's (a learned program may replace a reference)."""
+    from dedsctl.backends.pybullet.dexter.episodes import check_spec, find_stage
+    from dedsctl.backends.pybullet.dexter.session import load_programs
+    from dedsctl.spec import load_spec
+    from dedsctl.synthesis import synthesize
+
+    spec_path, programs_path = Path(spec_path), Path(programs_path)
+    stage = find_stage(load_programs(programs_path), programs_path, spec_path)
+    spec = load_spec(spec_path)
+    check_spec(stage, spec, str(spec_path))
+    feedback = merged_feedback(spec, programs, programs_path.parent)
+    prog = stage.program
+    return LearningStage(
+        stage.number,
+        prog.name,
+        spec,
+        spec_path,
+        prog.state,
+        prog.actions,
+        prog.goal,
+        synthesize(spec),
+        feedback,
+        dict(prog.features),
+        prog.cap,
+    )
+
+
+def greedy_policy(q: Mapping[str, Mapping[str, float]]) -> dict[str, str]:
+    """argmax_a Q(s, a) per state; ties go to the first action in the row's order (the supervisor's)."""
+    out = {}
+    for s, row in q.items():
+        if row:
+            best = max(row.values())
+            out[s] = next(a for a, v in row.items() if v == best)
+    return out
+
+
+def choose(
+    q: dict[str, dict[str, float]], code: str, enabled: list[str], epsilon: float, rng: np.random.Generator
+) -> tuple[str, str]:
+    """ε-greedy over ``enabled`` (uniform with probability ε, else greedy with uniform tie-breaking)."""
+    row = q.setdefault(code, {})
+    for a in enabled:
+        row.setdefault(a, 0.0)
+    if rng.random() < epsilon:
+        return enabled[int(rng.integers(len(enabled)))], "explore"
+    best = max(row[a] for a in enabled)
+    ties = [a for a in enabled if row[a] == best]
+    return ties[int(rng.integers(len(ties)))], "greedy"
+
+
+def q_update(
+    q: dict[str, dict[str, float]],
+    s: str,
+    a: str,
+    r: float,
+    s2: str,
+    enabled2: list[str],
+    terminal: bool,
+    alpha: float,
+    gamma: float,
+) -> float:
+    """One-step Q-learning; returns the new Q(s, a).  Unvisited pairs read 0."""
+    future = 0.0 if terminal or not enabled2 else max(q.get(s2, {}).get(b, 0.0) for b in enabled2)
+    row = q.setdefault(s, {})
+    old = row.get(a, 0.0)
+    row[a] = old + alpha * (r + gamma * future - old)
+    return row[a]
+
+
+def _entity(result: Mapping[str, Any], payments: list[Any]) -> str | None:
+    """The step's entity: that of its first paid depth-0 event, else of its first event, else of the
+    action's primary controller."""
+    for pick in (lambda p: p.reward > 0 and p.event.depth == 0, lambda p: p.event.depth == 0):
+        for p in payments:
+            if pick(p) and p.event.entity is not None:
+                return p.event.entity
+    ctrls = result.get("controllers") or []
+    return ctrls[-1].get("entity") if ctrls else None  # the last member is the primary
+
+
+def train(
+    session: Any,
+    stage: LearningStage,
+    settings: EpisodicSettings,
+    seed: int,
+    on_episode: Callable[[EpisodeRecord], None] | None = None,
+) -> TrainingResult:
+    """Learn Q(s, a) for ``stage`` on ``session`` over ``settings.episodes`` episodes."""
+    rng = np.random.default_rng(np.random.SeedSequence((int(seed), EXPLORATION_STREAM)))
+    q: dict[str, dict[str, float]] = {}
+    catalogs = Catalogs(settings.catalog_scope)
+    programs = session.programs
+    records: list[EpisodeRecord] = []
+    program_outcomes: dict[str, dict[str, int]] = {}
+    goal_outcomes = {"-": 0, "0": 0, "1": 0}
+    for ep in range(settings.episodes):
+        ep_seed = episode_seed(seed, ep)
+        presentation = session.reset(ep_seed)
+        catalogs.begin_episode()
+        state = session.observe(stage.predicates)
+        code = stage.code(state)
+        steps: list[dict[str, Any]] = []
+        total, rewarded, violations = 0.0, False, 0
+        while len(steps) < settings.cap and state[stage.goal] != "1":
+            enabled = stage.enabled(code)
+            if not enabled:
+                break
+            action, chosen_by = choose(q, code, enabled, settings.epsilon, rng)
+            result = session.execute(action)
+            nxt = session.observe(stage.predicates)
+            code2 = stage.code(nxt)
+            events = control_events(state, nxt, result, stage.predicates, programs, stage.feedback)
+            payments = pay_events(catalogs, events)
+            r = level_reward(payments, settings.pay_programs)
+            discovered = level_discovery(payments)
+            unsafe = not stage.supervisor.is_admissible(code2)
+            violations += unsafe
+            terminal = discovered or nxt[stage.goal] == "1"
+            enabled2 = [] if terminal else stage.enabled(code2)
+            q_update(q, code, action, r, code2, enabled2, terminal, settings.alpha, settings.gamma)
+            if "program" in result:
+                counts = program_outcomes.setdefault(str(result["program"]), {"-": 0, "0": 0, "1": 0})
+                counts[str(result["outcome"])] = counts.get(str(result["outcome"]), 0) + 1
+            steps.append(
+                {
+                    "state": code,
+                    "action": action,
+                    "next": code2,
+                    "reward": r,
+                    "entity": _entity(result, payments),
+                    "chosen_by": chosen_by,
+                    "safety_violation": unsafe,
+                    "events": [
+                        {
+                            "configuration": p.event.configuration,
+                            "entity": p.event.entity,
+                            "depth": p.event.depth,
+                            "reward": p.reward,
+                        }
+                        for p in payments
+                    ],
+                    **(
+                        {"outcome": result["outcome"]}
+                        if "program" in result
+                        else {"converged": bool(result.get("converged", False))}
+                    ),
+                }
+            )
+            total += r
+            state, code = nxt, code2
+            if discovered:
+                rewarded = True
+                break
+        final = state[stage.goal]
+        goal_outcomes["-" if final == "X" else final] += 1
+        record = EpisodeRecord(
+            ep,
+            ep_seed,
+            bool(getattr(presentation, "achievable", True)),
+            len(steps),
+            total,
+            rewarded,
+            final == "1",
+            violations,
+            steps,
+            final,
+        )
+        records.append(record)
+        if on_episode is not None:
+            on_episode(record)  # before the next reset: the session still shows the episode's end
+    return TrainingResult(q, greedy_policy(q), records, program_outcomes, goal_outcomes)

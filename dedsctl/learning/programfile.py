@@ -1,0 +1,281 @@
+"""program.json: a finished stage's frozen greedy policy, to run as ONE action of a later stage.
+
+The file holds the program's name, its goal predicate, the spec it was learned on (relative to the file),
+its state predicates in spec order, its action set, the policy state -> action, its cap, the feature
+rebinding it runs with inside later stages (e.g. SaccadeTrack: ``motion -> saturated``, from the stage's
+reference program), and the outcome p̂ -- counts of the goal's final value -, 0, 1 over the training
+episodes (X counted as -, as a program's outcome reads it).  :func:`read_program` turns it into the
+session's :class:`Program`: a stop rule at goal = 1, then one rule per policy state (the whole state must
+match); in a state the policy never saw the program stops and reports its goal's value, as a reference
+program without a matching rule does.  Written atomically (dedsctl/fileio.py); read with strict checks,
+every problem one positioned line (hostile files: wrong types, unknown actions or predicates, NaN, huge).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from dedsctl.errors import Position, UserError
+from dedsctl.fileio import atomic_write_text, read_text
+
+FORMAT = "dedsctl-program"
+VERSION = 1
+MAX_BYTES = 1_000_000
+NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]{0,99}$")
+VALUES = "X-01"
+KEYS = {
+    "format",
+    "version",
+    "name",
+    "goal",
+    "spec",
+    "state",
+    "actions",
+    "policy",
+    "cap",
+    "features",
+    "outcome",
+}
+
+
+def program_data(
+    stage: Any,
+    result: Any,
+    name: str | None = None,
+    spec: str | None = None,
+    features: dict[str, str] | None = None,
+    cap: int | None = None,
+) -> dict[str, Any]:
+    """The program.json content of a trained stage (a LearningStage and its TrainingResult)."""
+    state = []
+    for b in stage.predicates:
+        entry: dict[str, Any] = {"name": b.name}
+        if b.program is not None:
+            entry["program"] = b.program
+        else:
+            entry["law"] = b.law
+            entry["input"] = list(b.inputs)
+        state.append(entry)
+    outcome = {v: int(result.goal_outcomes.get(v, 0)) for v in "-01"}
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "name": name or stage.name,
+        "goal": stage.goal,
+        "spec": spec if spec is not None else str(Path(stage.spec_path).resolve()),
+        "state": state,
+        "actions": list(stage.actions),
+        "policy": {s: a for s, a in sorted(result.greedy.items()) if a in stage.actions},
+        "cap": int(cap if cap is not None else stage.cap),
+        "features": dict(stage.features if features is None else features),
+        "outcome": outcome,
+    }
+
+
+def write_program(
+    path: str | Path,
+    stage: Any,
+    result: Any,
+    name: str | None = None,
+    features: dict[str, str] | None = None,
+    cap: int | None = None,
+) -> Path:
+    """Write ``path`` (program.json) atomically; the spec is recorded relative to its directory."""
+    path = Path(path)
+    spec = Path(stage.spec_path).resolve()
+    try:
+        rel = str(Path(_relpath(spec, path.resolve().parent)))
+    except ValueError:
+        rel = str(spec)
+    data = program_data(stage, result, name, rel, features, cap)
+    atomic_write_text(path, json.dumps(data, indent=2, ensure_ascii=False) + "\n")
+    return path
+
+
+def _relpath(target: Path, start: Path) -> str:
+    import os
+
+    return os.path.relpath(target, start)
+
+
+class _Checker:
+    """Positions for semantic errors: the first occurrence of a key (or a value) in the file's text."""
+
+    def __init__(self, text: str, file: str) -> None:
+        self.text, self.file = text, file
+
+    def fail(self, message: str, near: str | None = None) -> UserError:
+        pos = Position(self.file)
+        if near is not None:
+            k = self.text.find(json.dumps(near, ensure_ascii=False))
+            if k < 0:
+                k = self.text.find(json.dumps(near))
+            if k >= 0:
+                head = self.text[:k]
+                pos = Position(self.file, head.count("\n") + 1, k - (head.rfind("\n") + 1) + 1)
+        return UserError(message, pos)
+
+
+def _check_name(ck: _Checker, value: Any, what: str, near: str) -> str:
+    if not isinstance(value, str) or not NAME.match(value):
+        raise ck.fail(f"{what} must be a name (letters, digits, _ . -), not {value!r}"[:200], near)
+    return value
+
+
+def _check_str_list(ck: _Checker, value: Any, what: str, near: str) -> list[str]:
+    if not isinstance(value, list) or not value or not all(isinstance(v, str) and v for v in value):
+        raise ck.fail(f"{what} must be a non-empty list of strings", near)
+    if len(set(value)) != len(value):
+        raise ck.fail(f"{what} lists an entry twice", near)
+    return value
+
+
+def read_program(path: str | Path) -> Any:
+    """The session's Program from a program.json, or one positioned UserError."""
+    from dedsctl.backends.pybullet.dexter.session import PredicateBinding, Program, Rule, parse_action
+    from dedsctl.synthesis.controllers import normalize_action_name
+
+    file = str(path)
+    text = read_text(path, "program.json", limit=MAX_BYTES)
+    ck = _Checker(text, file)
+    data = _parse_json(text, file)
+    if not isinstance(data, dict):
+        raise ck.fail("a program.json is a JSON object")
+    missing = sorted(KEYS - set(data))
+    unknown = sorted(set(data) - KEYS)
+    if unknown:
+        raise ck.fail(f"unknown key '{unknown[0]}' (keys: {', '.join(sorted(KEYS))})", unknown[0])
+    if missing:
+        raise ck.fail(f"missing key '{missing[0]}'")
+    if data["format"] != FORMAT:
+        raise ck.fail(f"format must be '{FORMAT}', not {data['format']!r}"[:200], "format")
+    if isinstance(data["version"], bool) or data["version"] != VERSION:
+        raise ck.fail(
+            f"version {data['version']!r} is not supported (this dedsctl reads {VERSION})"[:200], "version"
+        )
+    name = _check_name(ck, data["name"], "name", "name")
+    if not isinstance(data["state"], list) or not data["state"]:
+        raise ck.fail("state must be a non-empty list of predicates", "state")
+    state = []
+    for entry in data["state"]:
+        if not isinstance(entry, dict) or "name" not in entry:
+            raise ck.fail("each state entry is an object with a 'name'", "state")
+        extra = set(entry) - {"name", "law", "input", "program"}
+        if extra:
+            raise ck.fail(f"unknown key '{sorted(extra)[0]}' in a state entry", sorted(extra)[0])
+        pname = _check_name(ck, entry["name"], "a predicate name", "state")
+        if "program" in entry:
+            if "law" in entry or "input" in entry:
+                raise ck.fail(f"predicate '{pname}' names both a program and a law", pname)
+            state.append(
+                PredicateBinding(pname, None, (), _check_name(ck, entry["program"], "program", pname))
+            )
+        else:
+            law = _check_name(ck, entry.get("law"), f"predicate '{pname}': law", pname)
+            inputs = _check_str_list(ck, entry.get("input"), f"predicate '{pname}': input", pname)
+            state.append(PredicateBinding(pname, law, tuple(inputs)))
+    names = [b.name for b in state]
+    if len(set(names)) != len(names):
+        raise ck.fail("state names a predicate twice", "state")
+    goal = data["goal"]
+    if not isinstance(goal, str) or goal not in names:
+        raise ck.fail(f"goal {goal!r} is not one of its state predicates ({', '.join(names)})"[:200], "goal")
+    actions = tuple(
+        normalize_action_name(a) for a in _check_str_list(ck, data["actions"], "actions", "actions")
+    )
+    programs = {b.program: None for b in state if b.program is not None}
+    for a in actions:
+        try:
+            parse_action(a, programs)  # a program of its state, or law(inputs)->outputs ◁ …
+        except UserError as err:
+            raise ck.fail(f"actions: {err.message}", a) from None
+    policy = data["policy"]
+    if not isinstance(policy, dict):
+        raise ck.fail("policy must be an object: state string -> action", "policy")
+    rules = [Rule({goal: ("1",)}, "stop")]
+    for s, a in policy.items():
+        if len(s) != len(names) or any(ch not in VALUES for ch in s):
+            raise ck.fail(
+                f"policy state {s!r} is not {len(names)} values of X - 0 1 (predicates {', '.join(names)})"[
+                    :200
+                ],
+                s,
+            )
+        if not isinstance(a, str) or normalize_action_name(a) not in actions:
+            raise ck.fail(f"policy at {s}: unknown action {a!r} (not in actions)"[:200], s)
+        rules.append(Rule({p: (v,) for p, v in zip(names, s, strict=True)}, normalize_action_name(a)))
+    cap = data["cap"]
+    if isinstance(cap, bool) or not isinstance(cap, int) or not 1 <= cap <= 10_000:
+        raise ck.fail(f"cap must be an integer in 1..10000, not {cap!r}"[:200], "cap")
+    features = data["features"]
+    if not isinstance(features, dict) or not all(
+        isinstance(k, str) and NAME.match(k) and isinstance(v, str) and NAME.match(v)
+        for k, v in features.items()
+    ):
+        raise ck.fail("features must map feature names to feature names", "features")
+    outcome = data["outcome"]
+    if (
+        not isinstance(outcome, dict)
+        or set(outcome) != set("-01")
+        or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in outcome.values())
+    ):
+        raise ck.fail(
+            'outcome must count the goal\'s final values: {"-": n, "0": n, "1": n}, n ≥ 0', "outcome"
+        )
+    spec = data["spec"]
+    if not isinstance(spec, str) or not spec or "\0" in spec:
+        raise ck.fail("spec must be the path of the spec it was learned on", "spec")
+    spec_path = (Path(file).resolve().parent / spec).resolve()
+    return Program(
+        name=name,
+        goal=goal,
+        actions=actions,
+        rules=tuple(rules),
+        state=tuple(state),
+        cap=cap,
+        features=dict(features),
+        spec=str(spec_path),
+    )
+
+
+def _parse_json(text: str, file: str) -> Any:
+    def no_constant(name: str) -> Any:
+        raise ValueError(f"{name} is not a JSON number")
+
+    try:
+        return json.loads(text, parse_constant=no_constant)
+    except json.JSONDecodeError as err:
+        raise UserError(f"malformed JSON: {err.msg}", Position(file, err.lineno, err.colno)) from None
+    except RecursionError:
+        raise UserError("JSON nested too deeply", Position(file)) from None
+    except ValueError as err:  # NaN / Infinity, or an absurd number
+        raise UserError(f"malformed JSON: {err}"[:200], Position(file)) from None
+
+
+def read_outcome(path: str | Path) -> dict[str, int]:
+    """The outcome p̂ counts of a program.json (after :func:`read_program` accepted it)."""
+    read_program(path)
+    data = _parse_json(read_text(path, "program.json", limit=MAX_BYTES), str(path))
+    return {k: int(v) for k, v in data["outcome"].items()}
+
+
+def resolve_program_arg(text: str) -> Any:
+    """``--program NAME=RUN``: RUN a run directory (its program.json) or a program.json; the file's
+    program must be called NAME."""
+    name, sep, where = text.partition("=")
+    if not sep or not name or not where:
+        raise UserError(f"--program wants NAME=RUN (a run directory or a program.json), not {text!r}"[:200])
+    if not NAME.match(name):
+        raise UserError(f"--program: {name!r} is not a program name"[:200])
+    path = Path(where)
+    if path.is_dir():
+        path = path / "program.json"
+        if not path.is_file():
+            raise UserError("run directory has no program.json (is the stage finished?)", Position(where))
+    prog = read_program(path)
+    if prog.name != name:
+        raise UserError(f"the program in it is '{prog.name}', not '{name}'", Position(str(path)))
+    return prog

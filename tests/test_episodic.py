@@ -1,0 +1,211 @@
+"""Episodic tabular Q(s, a) paid by the MMI, in a toy world without physics: the one-step update against
+a hand computation and an independent replay, ε-greedy only over enabled actions, seeded runs, and the
+optimal 2-step chain learned in 25 episodes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace as NS
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dedsctl.errors import UserError
+from dedsctl.learning.episodic import (
+    EpisodicSettings,
+    LearningStage,
+    choose,
+    episode_seed,
+    greedy_policy,
+    q_update,
+    spec_feedback,
+    train,
+)
+from dedsctl.spec import loads_spec
+from dedsctl.synthesis import synthesize
+
+TOY = """
+name: toy
+resources:
+  r: [r]
+laws:
+  a: {input: {type: r, size: 1}, output: {type: r, size: 1}, feedback: indirect, effects: [p_b]}
+  b: {input: {type: r, size: 1}, output: {type: r, size: 1}, feedback: direct, effects: [p_a]}
+predicates:
+  p_a: {law: a, input: [r], values: four}
+  p_b: {law: b, input: [r], values: four}
+concurrency: 1
+"""
+A, B = "a(r)->r", "b(r)->r"
+
+
+def toy_stage(supervisor=None) -> LearningStage:
+    spec = loads_spec(TOY)
+    preds = tuple(NS(name=p, law=d.law, inputs=tuple(d.input), program=None) for p, d in spec.predicates.items())
+    return LearningStage(1, "Toy", spec, Path("toy.yaml"), preds, (A, B), "p_b",
+                         supervisor or synthesize(spec), spec_feedback(spec))
+
+
+class ChainWorld:
+    """a (indirect) prepares the object; b (direct) converges on it only after a: the 2-step chain a, b.
+    b without a reads − (no reference); with ``trap`` it also loses the object for the episode."""
+
+    programs: dict = {}
+
+    def __init__(self, trap: bool = False) -> None:
+        self.trap = trap
+
+    def reset(self, seed: int):
+        self.lost = False
+        self.state = {"p_a": "X", "p_b": "X"}
+        self.seeds = getattr(self, "seeds", []) + [seed]
+        return NS(achievable=True)
+
+    def observe(self, preds):
+        return {p.name: self.state[p.name] for p in preds}
+
+    def execute(self, action: str):
+        law = action.split("(")[0]
+        entity = None
+        if law == "a":
+            self.state["p_a"] = "1"
+        elif self.state["p_a"] == "1" and not self.lost:
+            self.state["p_b"], entity = "1", "obj"
+        else:
+            self.state["p_b"] = "-"
+            self.lost = self.trap
+        return {"converged": True, "controllers": [
+            {"controller": action, "law": law, "input": ["r"], "bound": action, "entity": entity}]}
+
+
+def test_q_update_by_hand():
+    q = {"X0": {A: 0.5}, "10": {A: 2.0, B: -1.0}}
+    assert q_update(q, "X0", A, 1.0, "10", [A, B], False, 0.1, 0.8) == pytest.approx(0.5 + 0.1 * (1 + 1.6 - 0.5))
+    # terminal: no bootstrap
+    assert q_update(q, "10", B, 3.0, "11", [A], True, 0.1, 0.8) == pytest.approx(-1.0 + 0.1 * (3.0 + 1.0))
+    # only actions enabled at s' count (Q(10, b) is now -0.6, Q(10, a) = 2 is not enabled)
+    assert q_update(q, "XX", B, 0.0, "10", [B], False, 0.5, 0.8) == pytest.approx(0.5 * 0.8 * -0.6)
+    # an unvisited next state reads 0
+    assert q_update(q, "X1", A, 2.0, "--", [A, B], False, 0.1, 0.8) == pytest.approx(0.2)
+
+
+def replay(episodes, alpha, gamma, stage):
+    """An independent Q-learner over the recorded transitions (the test's own implementation)."""
+    q: dict[str, dict[str, float]] = {}
+    for ep in episodes:
+        for k, st_ in enumerate(ep.steps):
+            last = k == len(ep.steps) - 1
+            terminal = last and (ep.rewarded or ep.success)
+            nxt = [c.name for c in stage.supervisor.enabled(st_["next"]) if c.name in stage.actions]
+            best = 0.0 if terminal else max((q.get(st_["next"], {}).get(b, 0.0) for b in nxt), default=0.0)
+            old = q.setdefault(st_["state"], {}).get(st_["action"], 0.0)
+            q[st_["state"]][st_["action"]] = old + alpha * (st_["reward"] + gamma * best - old)
+    return q
+
+
+def test_train_matches_an_independent_replay_and_pays_the_chain():
+    stage = toy_stage()
+    res = train(ChainWorld(), stage, EpisodicSettings(episodes=25, cap=20), seed=7)
+    want = replay(res.episodes, 0.1, 0.8, stage)
+    for s, row in want.items():
+        for a, v in row.items():
+            assert res.q[s][a] == pytest.approx(v)
+    for ep in res.episodes:
+        assert ep.rewarded and ep.success and ep.reward == 1.0 and ep.steps[-1]["entity"] == "obj"
+        assert ep.steps[-1]["action"] == B and ep.steps[-1]["next"] == "11"
+        assert all(s["reward"] == 0.0 for s in ep.steps[:-1])
+    assert res.goal_outcomes == {"-": 0, "0": 0, "1": 25}
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_q_learns_the_optimal_two_step_chain_in_25_episodes(seed):
+    """b first loses the object (a trap): only the chain a, b is ever paid, and 25 episodes find it."""
+    res = train(ChainWorld(trap=True), toy_stage(), EpisodicSettings(episodes=25), seed=seed)
+    assert res.greedy["XX"] == A and res.greedy["1X"] == B
+    # and the greedy chain is 2 actions long in the world
+    world, preds = ChainWorld(), toy_stage().predicates
+    world.reset(0)
+    for _ in range(2):
+        code = "".join(world.observe(preds).values())
+        world.execute(res.greedy[code])
+    assert world.state["p_b"] == "1"
+    assert res.q["1X"][B] > res.q["XX"][A] > res.q["XX"].get(B, 0.0) == 0.0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_without_the_trap_the_shorter_chain_wins_given_time(seed):
+    """b, a, b is paid too (γ² against γ for a, b): α = 0.1 needs more than 25 episodes to tell them apart
+    (an early lock-in can prefer the longer chain), but Q converges to the shorter one."""
+    res = train(ChainWorld(), toy_stage(), EpisodicSettings(episodes=600), seed=seed)
+    assert res.greedy["XX"] == A and res.greedy["1X"] == B
+    assert res.q["XX"][A] == pytest.approx(0.8, abs=0.05) and res.q["1X"][B] == pytest.approx(1.0, abs=0.01)
+
+
+def test_runs_are_seeded_and_episodes_get_their_own_seeds():
+    w1, w2 = ChainWorld(), ChainWorld()
+    r1 = train(w1, toy_stage(), EpisodicSettings(episodes=5), seed=3)
+    r2 = train(w2, toy_stage(), EpisodicSettings(episodes=5), seed=3)
+    assert [e.steps for e in r1.episodes] == [e.steps for e in r2.episodes] and r1.q == r2.q
+    assert w1.seeds == [e.seed for e in r1.episodes] == [episode_seed(3, k) for k in range(5)]
+    assert len(set(w1.seeds)) == 5 and episode_seed(3, 0) != episode_seed(4, 0)
+
+
+class OnlyA:
+    """A supervisor that enables only a at XX (and everything elsewhere): a fake, to watch the chooser."""
+
+    def __init__(self, real):
+        self.real = real
+
+    def enabled(self, code):
+        got = self.real.enabled(code)
+        return [c for c in got if c.name == A] if code == "XX" else got
+
+    def is_admissible(self, code):
+        return self.real.is_admissible(code)
+
+
+def test_epsilon_greedy_picks_only_enabled_actions_in_training():
+    stage = toy_stage()
+    stage = LearningStage(1, "Toy", stage.spec, stage.spec_path, stage.predicates, stage.actions, stage.goal,
+                          OnlyA(stage.supervisor), stage.feedback)
+    res = train(ChainWorld(), stage, EpisodicSettings(episodes=25, epsilon=1.0), seed=1)
+    firsts = [ep.steps[0] for ep in res.episodes]
+    assert all(s["action"] == A for s in firsts) and set(res.q["XX"]) == {A}
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.dictionaries(st.sampled_from("abcdef"), st.floats(-10, 10), min_size=0, max_size=6),
+       st.lists(st.sampled_from("abcdef"), min_size=1, max_size=6, unique=True),
+       st.floats(0, 1), st.integers(0, 2**32 - 1))
+def test_choose_only_returns_enabled_actions(row, enabled, epsilon, seed):
+    q = {"s": dict(row)}
+    a, how = choose(q, "s", enabled, epsilon, np.random.default_rng(seed))
+    assert a in enabled
+    if how == "greedy":
+        assert q["s"][a] == max(q["s"][b] for b in enabled)
+
+
+def test_greedy_policy_breaks_ties_by_row_order():
+    assert greedy_policy({"XX": {A: 0.0, B: 0.0}, "1X": {A: 0.1, B: 0.3}, "11": {}}) == {"XX": A, "1X": B}
+
+
+def test_the_cap_ends_an_episode_and_bootstraps():
+    class Never(ChainWorld):
+        def execute(self, action):
+            super().execute(A)
+            self.state["p_a"] = "0"  # a never converges: b is never enabled to succeed
+            return {"converged": False, "controllers": [
+                {"controller": action, "law": action[0], "input": ["r"], "bound": action, "entity": None}]}
+
+    res = train(Never(), toy_stage(), EpisodicSettings(episodes=2, cap=3), seed=0)
+    assert [e.actions for e in res.episodes] == [3, 3]
+    assert not any(e.rewarded or e.success for e in res.episodes)
+
+
+@pytest.mark.parametrize("kw", [{"alpha": 1.5}, {"gamma": float("nan")}, {"epsilon": True}, {"episodes": 0},
+                                {"cap": 2.5}, {"catalog_scope": "forever"}])
+def test_settings_are_checked(kw):
+    with pytest.raises(UserError):
+        EpisodicSettings(**kw)

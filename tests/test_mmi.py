@@ -1,0 +1,192 @@
+"""The multi-modal imperative (eq. 3) on synthetic events: 1/2/3 along the curriculum, 0 for repeats and
+for indirect-feedback laws, per-entity catalogs and their scope; programs' inner events fill the catalog."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace as NS
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from dedsctl.learning.mmi import (
+    Catalogs,
+    ControlEvent,
+    control_events,
+    level_discovery,
+    level_reward,
+    pay_events,
+)
+
+
+def law(name, law_, *inputs):
+    return NS(name=name, law=law_, inputs=tuple(inputs), program=None)
+
+
+def prog(name, program):
+    return NS(name=name, law=None, inputs=(), program=program)
+
+
+STAGE1 = (law("p_saccade", "saccade", "head"), law("p_track", "track", "motion"))
+STAGE2 = (prog("p_SaccadeTrack", "SaccadeTrack"), law("p_reach", "reach", "left_arm"),
+          law("p_grab", "grab", "left_hand"))
+STAGE3 = (prog("p_ReachGrab", "ReachGrab"), law("p_cond", "cond", "saturated"),
+          law("p_track_blue", "track", "blue"))
+PROGRAMS = {
+    "SaccadeTrack": NS(state=STAGE1, goal="p_track"),
+    "ReachGrab": NS(state=STAGE2, goal="p_grab"),
+}
+FEEDBACK = {"saccade": "indirect", "track": "direct", "reach": "indirect", "grab": "direct",
+            "cond": "indirect", "SaccadeTrack": "direct", "ReachGrab": "direct"}
+
+
+def composite(*members):
+    """A session result: members (law, input, bound, entity), primary last."""
+    return {"converged": True, "controllers": [
+        {"controller": f"{lw}({i})->x", "law": lw, "input": [i], "bound": b, "entity": e}
+        for lw, i, b, e in members
+    ]}
+
+
+def s(bindings, code):
+    return {b.name: v for b, v in zip(bindings, code, strict=True)}
+
+
+def saccade_track(entity, found=True):
+    """SaccadeTrack run inside a later stage (its track rebound to `saturated`): saccade, then track."""
+    steps = [
+        {"action": "saccade", "state": s(STAGE1, "XX"), "next": s(STAGE1, "1-"),
+         "result": composite(("saccade", "head", "saccade(head)->head", None))},
+        {"action": "track", "state": s(STAGE1, "1-"), "next": s(STAGE1, "11" if found else "1-"),
+         "result": composite(("track", "motion", "track(saturated)->head", entity))},
+    ]
+    return {"program": "SaccadeTrack", "actions": 2, "outcome": "1" if found else "-", "steps": steps}
+
+
+def reach_grab(entity):
+    """ReachGrab inside stage 3: SaccadeTrack, reach, grab."""
+    steps = [
+        {"action": "SaccadeTrack", "state": s(STAGE2, "XXX"), "next": s(STAGE2, "1XX"),
+         "result": saccade_track(entity)},
+        {"action": "reach", "state": s(STAGE2, "1XX"), "next": s(STAGE2, "11X"),
+         "result": composite(("reach", "left_arm", "reach(left_arm)->left_arm", entity))},
+        {"action": "grab", "state": s(STAGE2, "11X"), "next": s(STAGE2, "111"),
+         "result": composite(("grab", "left_hand", "grab(left_hand)->left_hand", entity))},
+    ]
+    return {"program": "ReachGrab", "actions": 3, "outcome": "1", "steps": steps}
+
+
+def events(bindings, before, after, result):
+    return control_events(s(bindings, before), s(bindings, after), result, bindings, PROGRAMS, FEEDBACK)
+
+
+def test_stage1_seeing_pays_one_and_a_repeat_nothing():
+    cat = Catalogs()
+    track = composite(("track", "motion", "track(motion)->head", "ball"))
+    first = pay_events(cat, events(STAGE1, "1-", "11", track))
+    assert [(p.event.configuration, p.event.entity, p.reward) for p in first] == [
+        ("track(motion)->head", "ball", 1.0)]
+    assert level_reward(first) == 1.0 and level_discovery(first)
+    # the same configuration on the same entity again (after losing it): no new entry, no reward
+    again = pay_events(cat, events(STAGE1, "10", "11", track))
+    assert [p.reward for p in again] == [0.0] and not level_discovery(again)
+    # no transition (1 -> 1) is no event at all
+    assert events(STAGE1, "11", "11", track) == []
+
+
+def test_indirect_laws_are_never_paid():
+    sac = composite(("saccade", "head", "saccade(head)->head", "ball"))
+    assert events(STAGE1, "XX", "1X", sac) == []  # saccade converged: indirect
+    reach = composite(("reach", "left_arm", "reach(left_arm)->left_arm", "ball"))
+    assert events(STAGE2, "1XX", "11X", reach) == []
+    cond = composite(("cond", "saturated", "cond(saturated)->left_arm", "ball"))
+    assert events(STAGE3, "1XX", "11X", cond) == []
+
+
+def test_stage2_see_then_grasp_pays_1_2_3_on_the_same_entity():
+    cat = Catalogs()
+    got = pay_events(cat, events(STAGE2, "XXX", "1XX", saccade_track("ball")))
+    assert [(p.event.configuration, p.event.depth, p.event.primitive, p.reward) for p in got] == [
+        ("track(saturated)->head", 1, True, 1.0),  # the inner track: level 1's reward
+        ("SaccadeTrack", 0, False, 2.0),  # the program's outcome, chosen by this level
+    ]
+    assert got[1].event.entity == "ball"  # the entity its goal's event acted on
+    assert level_reward(got) == 2.0 and level_reward(got, pay_programs=False) == 0.0
+    assert not level_discovery(got)  # a program's success does not end the level's episode
+    assert pay_events(cat, events(STAGE2, "1XX", "11X", composite(
+        ("reach", "left_arm", "reach(left_arm)->left_arm", "ball")))) == []
+    grab = composite(("grab", "left_hand", "grab(left_hand)->left_hand", "ball"))
+    paid = pay_events(cat, events(STAGE2, "11X", "111", grab))
+    assert [p.reward for p in paid] == [3.0] and level_discovery(paid) and level_reward(paid) == 3.0
+    assert cat.catalog("ball") == ("track(saturated)->head", "SaccadeTrack", "grab(left_hand)->left_hand")
+
+
+def test_catalogs_are_per_entity():
+    cat = Catalogs()
+    window = pay_events(cat, events(STAGE2, "XXX", "1XX", saccade_track("window")))
+    assert [p.reward for p in window] == [1.0, 2.0]
+    # the ball is a new entity: its catalog starts empty, so the same configurations pay again
+    ball = pay_events(cat, events(STAGE2, "-XX", "1XX", saccade_track("ball")))
+    assert [p.reward for p in ball] == [1.0, 2.0]
+    # a grab on the ball (the window cannot be grasped) pays the ball's |C| = 3
+    grab = composite(("grab", "left_hand", "grab(left_hand)->left_hand", "ball"))
+    assert [p.reward for p in pay_events(cat, events(STAGE2, "11X", "111", grab))] == [3.0]
+
+
+def test_a_failed_program_is_no_event_but_its_inner_events_count():
+    cat = Catalogs()
+    res = saccade_track("ball", found=False)
+    assert pay_events(cat, events(STAGE2, "XXX", "-XX", res)) == []
+
+
+def test_stage3_track_blue_after_reachgrab_pays_five():
+    cat = Catalogs()
+    got = pay_events(cat, events(STAGE3, "XXX", "1XX", reach_grab("ball")))
+    assert [(p.event.configuration, p.event.depth, p.reward) for p in got] == [
+        ("track(saturated)->head", 2, 1.0), ("SaccadeTrack", 1, 2.0),
+        ("grab(left_hand)->left_hand", 1, 3.0), ("ReachGrab", 0, 4.0)]
+    both = composite(("track", "blue", "track(blue)->head", "ball"),
+                     ("cond", "saturated", "cond(saturated)->left_arm", "ball"))
+    paid = pay_events(cat, events(STAGE3, "1XX", "101", both))  # cond ◁ track(blue): track converged
+    assert [(p.event.configuration, p.reward) for p in paid] == [("track(blue)->head", 5.0)]
+    assert level_discovery(paid)
+
+
+def test_catalog_scope_episode_forgets_lifetime_remembers():
+    track = composite(("track", "motion", "track(motion)->head", "ball"))
+    rewards = {}
+    for scope in ("episode", "lifetime"):
+        cat = Catalogs(scope)
+        out = []
+        for _ in range(3):
+            cat.begin_episode()
+            out.append(sum(p.reward for p in pay_events(cat, events(STAGE1, "1-", "11", track))))
+        rewards[scope] = out
+    assert rewards == {"episode": [1.0, 1.0, 1.0], "lifetime": [1.0, 0.0, 0.0]}
+    with pytest.raises(ValueError, match="catalog_scope"):
+        Catalogs("forever")
+
+
+def test_an_event_without_entity_is_paid_nothing():
+    cat = Catalogs()
+    track = composite(("track", "motion", "track(motion)->head", None))
+    paid = pay_events(cat, events(STAGE1, "1-", "11", track))
+    assert [p.reward for p in paid] == [0.0] and cat.entries == {}
+
+
+@given(st.lists(st.tuples(st.sampled_from(["ball", "window", None]),
+                          st.sampled_from(["track", "grab", "SaccadeTrack", "cond"])), max_size=30))
+def test_eq3_invariants(seq):
+    """Each paid reward is the catalog's new size; a configuration pays at most once per entity;
+    the sum per entity is 1 + 2 + … + |C|."""
+    cat = Catalogs()
+    paid: dict[str, list[float]] = {}
+    for entity, config in seq:
+        r = cat.pay(ControlEvent(config, entity, 0, True, "p"))
+        if r:
+            assert entity is not None and r == len(cat.catalog(entity))
+            paid.setdefault(entity, []).append(r)
+    for entity, rs in paid.items():
+        n = len(cat.catalog(entity))
+        assert rs == [float(k) for k in range(1, n + 1)]
+        assert len(set(cat.catalog(entity))) == n
