@@ -98,7 +98,7 @@ class Record:
 
 def fake_train(session: Any, stage: Any, settings: Any, seed: int, on_episode: Any = None) -> Any:
     policy = {"XX": TRACK, "X-": SACCADE, "1-": TRACK}
-    preds = stage.program.state
+    preds = stage.predicates
     records = []
     for ep in range(settings.episodes):
         s = seed * 1000 + ep
@@ -125,28 +125,11 @@ def fake_train(session: Any, stage: Any, settings: Any, seed: int, on_episode: A
 def install_stand_in(monkeypatch: Any) -> Any:
     """mmi's train() and program writer replaced by the stand-in (no physics); returns the stage module."""
     import json
-    import sys
-    import types
 
     from dedsctl.learning import stage
 
-    try:
-        import dedsctl.learning.episodic  # noqa: F401
-    except ImportError:  # before mmi's engine is merged: its documented settings
-
-        @dataclass(frozen=True)
-        class EpisodicSettings:
-            alpha: float = 0.1
-            gamma: float = 0.8
-            epsilon: float = 0.2
-            episodes: int = 25
-            cap: int = 20
-            catalog_scope: str = "episode"
-
-        monkeypatch.setitem(sys.modules, "dedsctl.learning.episodic",
-                            types.SimpleNamespace(EpisodicSettings=EpisodicSettings))
     monkeypatch.setattr(stage, "open_session", lambda *a: FakeSession())
     monkeypatch.setattr(stage, "train", fake_train)
-    monkeypatch.setattr(stage, "write_program", lambda path, stage, result, spec: path.write_text(
+    monkeypatch.setattr(stage, "write_program", lambda path, stage, result: path.write_text(
         json.dumps({"policy": result.greedy})))
     return stage

@@ -95,9 +95,13 @@ class Prepared:
     settings: Any
     programs_path: Path
     programs: dict[str, Any]  # the session's: programs.yaml's, learned ones replacing theirs by name
-    stage: Any
-    supervisor: Any
+    stage: Any  # the episodes code's Stage (its reference program): what evaluation plays
+    learning: Any  # mmi's LearningStage (predicates, actions, goal, supervisor, feedback): what train() reads
     learned: dict[str, str]  # NAME -> program.json used
+
+    @property
+    def supervisor(self) -> Any:
+        return self.learning.supervisor
 
 
 def learned_program_path(text: str) -> Path:
@@ -107,20 +111,17 @@ def learned_program_path(text: str) -> Path:
 
 def prepare(cfg: StageConfig) -> Prepared:
     """Load robot, programs, stage, spec and supervisor; every problem a UserError before any physics."""
-    from dedsctl.backends.pybullet.dexter.episodes import check_spec, find_stage
+    from dedsctl.backends.pybullet.dexter.episodes import find_stage
     from dedsctl.backends.pybullet.dexter.session import load_programs
     from dedsctl.backends.pybullet.dexter.settings import load_settings
     from dedsctl.backends.robots import find_robot
-    from dedsctl.spec import load_spec
-    from dedsctl.synthesis import synthesize
+    from dedsctl.learning.episodic import load_stage
 
     check_task(cfg.robot, cfg.task)
     robot_yaml = find_robot(cfg.robot)
     programs_path = robot_yaml.parent / "programs.yaml"
     reference = load_programs(programs_path)
     stage = find_stage(reference, programs_path, Path(cfg.spec))
-    loaded = load_spec(cfg.spec)
-    check_spec(stage, loaded, cfg.spec)
     programs = dict(reference)
     learned: dict[str, str] = {}
     for name, text in cfg.programs:
@@ -133,7 +134,8 @@ def prepare(cfg: StageConfig) -> Prepared:
             prog = dataclasses.replace(prog, features=dict(reference[prog.name].features))
         programs[prog.name] = prog
         learned[prog.name] = str(learned_program_path(text))
-    return Prepared(load_settings(robot_yaml), programs_path, programs, stage, synthesize(loaded), learned)
+    learning = load_stage(cfg.spec, programs, programs_path)  # the spec checked, its supervisor made
+    return Prepared(load_settings(robot_yaml), programs_path, programs, stage, learning, learned)
 
 
 def resolve_program(arg: str) -> Any:
@@ -232,11 +234,11 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
                  f"reward {rec.reward:g}")
 
     t_train = time.perf_counter()
-    result = train(session, stage, settings, cfg.seed, on_episode)
+    result = train(session, prep.learning, settings, cfg.seed, on_episode)
     train_seconds = time.perf_counter() - t_train
     episodes = list(result.episodes)
     steps = [s for e in episodes for s in e.steps]
-    write_program(out / PROGRAM, stage, result, cfg.spec)
+    write_program(out / PROGRAM, prep.learning, result)
     progress(f"evaluating over {cfg.eval_episodes} achievable episodes (greedy, reference, random)")
     t_eval = time.perf_counter()
     evals = evaluate_stage(
@@ -261,6 +263,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
         "policy": dict(sorted(result.greedy.items())),
         "policy_chain": chain_of(result.greedy, steps, start, goal_index),
         "program_outcomes": result.program_outcomes,
+        "goal_outcomes": getattr(result, "goal_outcomes", None),
         "predicates": names,
         "programs_used": prep.learned,
         "train_seconds": round(train_seconds, 1),
@@ -274,10 +277,10 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     return metrics
 
 
-def write_program(path: Path, stage: Any, result: Any, spec: str) -> None:
+def write_program(path: Path, stage: Any, result: Any) -> None:
     from dedsctl.learning.programfile import write_program as write
 
-    write(path, stage=stage, result=result, spec=spec)
+    write(path, stage, result)
 
 
 def _sha(path: str | Path) -> str | None:

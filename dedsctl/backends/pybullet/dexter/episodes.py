@@ -116,8 +116,8 @@ def play_episode(
     """Run one episode (the session already reset) under ``chooser``; yield each step's record.
 
     The episode ends when the goal predicate reads 1, after ``cap`` actions, or when the chooser
-    has no action.  A step whose action contains reach records ``reach_entity``: the entity its
-    target stream's stimulus was on before it ran (``window``: a reach to the distractor).
+    has no action.  A step whose action contains reach records ``reach_entity``: the entity the
+    session says its target was triangulated from (``window``: a reach to the distractor).
     """
     preds, goal = stage.program.state, stage.program.goal
     state = session.observe(preds)
@@ -128,12 +128,11 @@ def play_episode(
             break
         started = time.perf_counter()
         before = session.sim_steps
-        reach_entity = None
-        if "reach(" in action:
-            blob = session.body.select_blob(session.world.snapshot(), session.body.law_settings.reach_feature)
-            reach_entity = None if blob is None else blob.entity
-            distractor += reach_entity == "window"
         result = session.execute(action)
+        reach_entity = next(
+            (c.get("entity") for c in result.get("controllers", ()) if c.get("law") == "reach"), None
+        )
+        distractor += reach_entity == "window"
         nxt = session.observe(preds)
         code = "".join(nxt[b.name] for b in preds)
         unsafe = bool(is_unsafe(code)) if is_unsafe is not None else False
