@@ -140,7 +140,7 @@ def test_a_stage_run_writes_its_directory_and_metrics(stand_in, tmp_path):
     eps = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert len(eps) == 6 and disk["rewarded_episodes"] == sum(e["rewarded"] for e in eps)
     assert disk["mmi_rewards"]["total"] == sum(e["reward"] for e in eps)
-    assert disk["policy_chain"][0] == {"state": "XX", "action": TRACK, "next": "X1"}
+    assert disk["policy_chain"][0] == {"state": "XX", "action": TRACK, "next": "X1", "retried": 0}
     post = disk["posture"]
     assert post["learned_during_training"] and post["observations"] == sum(e["success"] for e in eps)
     assert post["peak_error_deg"] < 10 and post["entropy_bits_after"] < post["entropy_bits_before"]
@@ -182,3 +182,18 @@ def test_a_task_the_robot_cannot_supply_is_refused():
         check_task("dexter", "turn-ccw")
     with pytest.raises(UserError, match="needs an episodic robot"):
         check_task("quadruped", "mmi")
+
+
+def test_the_policy_chain_sets_retries_aside_and_ends_at_the_goal_or_a_cycle():
+    from dedsctl.learning.stage import chain_of
+
+    moves = [("XX", TRACK, "X-"), ("X-", SACCADE, "1-"), ("1-", SACCADE, "1-"), ("1-", SACCADE, "1-"),
+             ("1-", SACCADE, "10"), ("10", TRACK, "11")]
+    steps = [{"state": x, "action": a, "next": y} for x, a, y in moves]
+    policy = {"XX": TRACK, "X-": SACCADE, "1-": SACCADE, "10": TRACK}
+    chain = chain_of(policy, steps, "XX", 1)
+    assert [(c["state"], c["next"], c["retried"]) for c in chain] == [
+        ("XX", "X-", 0), ("X-", "1-", 0), ("1-", "10", 2), ("10", "11", 0)]
+    cyc = chain_of({"XX": TRACK, "X-": TRACK}, [*steps[:1], {"state": "X-", "action": TRACK, "next": "XX"}],
+                   "XX", 1)
+    assert [c["state"] for c in cyc] == ["XX", "X-"]  # back to XX: a cycle ends it

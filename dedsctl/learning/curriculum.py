@@ -170,7 +170,7 @@ def table_row(m: dict[str, Any], st: CurriculumStage) -> dict[str, Any]:
         row[f"{k}_success"] = ev["success_rate"]
         row[f"{k}_actions"] = ev["mean_actions"]
     row["greedy_fallbacks"] = m["greedy_eval"].get("fallbacks")
-    row["policy_chain"] = " ; ".join(f"{c['state']}:{c['action']}" for c in m["policy_chain"])
+    row["policy_chain"] = " → ".join(f"{c['state']}:{short_action(c['action'])}" for c in m["policy_chain"])
     row["rewarded_episodes"] = m["rewarded_episodes"]
     row["safety_violations"] = m["safety_violations"]
     row["distractor_reaches"] = m["greedy_eval"]["distractor_reaches"]
@@ -178,6 +178,17 @@ def table_row(m: dict[str, Any], st: CurriculumStage) -> dict[str, Any]:
         row["posture_peak_error_deg"] = m["posture"]["peak_error_deg"]
     row["train_seconds"], row["eval_seconds"] = m["train_seconds"], m["eval_seconds"]
     return row
+
+
+def short_action(action: str) -> str:
+    """``reach(left_arm)->left_arm ◁ grab(left_hand)->left_hand`` as ``reach◁grab``; a feature's law keeps
+    its feature (``track(blue)``); a program is its name."""
+    out = []
+    for part in action.split("◁"):
+        law, _, rest = part.strip().partition("(")
+        arg = rest.split(")")[0]
+        out.append(f"{law}({arg})" if law in ("track", "cond") else law)
+    return "◁".join(out)
 
 
 def run_local(t: CurriculumTrial) -> trials.TrialOutcome:

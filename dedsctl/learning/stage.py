@@ -146,8 +146,12 @@ def resolve_program(arg: str) -> Any:
 
 def chain_of(policy: Mapping[str, str], steps: list[dict[str, Any]], start: str, goal_index: int,
              limit: int = 20) -> list[dict[str, Any]]:
-    """The greedy policy's chain of actions from ``start``: each action's most frequent next state in
-    training (ties: the first seen); it ends at the goal (1), a state without policy, or a loop."""
+    """The greedy policy's chain of actions from ``start``.
+
+    Each link is the state, its greedy action and the most frequent next state training observed
+    after it, a self-loop (the action failed and is retried: ``retried`` counts how often) set
+    aside; the chain ends at the goal (1), at a state without policy or never left, or on a cycle.
+    """
     nexts: dict[tuple[str, str], Counter[str]] = {}
     for s in steps:
         nexts.setdefault((s["state"], s["action"]), Counter())[s["next"]] += 1
@@ -157,9 +161,10 @@ def chain_of(policy: Mapping[str, str], steps: list[dict[str, Any]], start: str,
     while len(chain) < limit and state[goal_index] != "1" and state in policy and state not in seen:
         seen.add(state)
         action = policy[state]
-        counts = nexts.get((state, action))
-        nxt = counts.most_common(1)[0][0] if counts else None
-        chain.append({"state": state, "action": action, "next": nxt})
+        counts = nexts.get((state, action), Counter())
+        moves = [(n, y) for y, n in counts.most_common() if y != state]
+        nxt = moves[0][1] if moves else None
+        chain.append({"state": state, "action": action, "next": nxt, "retried": counts.get(state, 0)})
         if nxt is None:
             break
         state = nxt
