@@ -197,3 +197,24 @@ def test_the_policy_chain_sets_retries_aside_and_ends_at_the_goal_or_a_cycle():
     cyc = chain_of({"XX": TRACK, "X-": TRACK}, [*steps[:1], {"state": "X-", "action": TRACK, "next": "XX"}],
                    "XX", 1)
     assert [c["state"] for c in cyc] == ["XX", "X-"]  # back to XX: a cycle ends it
+
+
+# ----------------------------------------------------------------------------- one short physics stage
+def test_a_short_physics_stage_one_run(tmp_path):
+    """Real train(), real session: 1 training episode, 1 evaluation episode per policy, 1 action each."""
+    from dedsctl.learning import stage
+
+    out = tmp_path / "s1"
+    m = stage.run_stage(stage.StageConfig(robot="dexter", spec=str(STAGE1), out=str(out), episodes=1, seed=0,
+                                          eval_episodes=1, figures=False, learning={"cap": 1}))
+    assert m["episodes"] == 1 and m["safety_violations"] == 0
+    for k in ("greedy_eval", "reference_eval", "random_eval"):
+        assert m[k]["episodes"] == 1 and m[k]["mean_actions"] <= 1 and m[k]["safety_violations"] == 0
+    assert m["greedy_eval"]["seeds"] == m["reference_eval"]["seeds"] == m["random_eval"]["seeds"]
+    assert m["posture"]["entropy_bits_before"] == pytest.approx(math.log2(117), abs=1e-3)
+    eps = [json.loads(x) for x in (out / "episodes.jsonl").read_text().splitlines()]
+    assert m["greedy_eval"]["seeds"][0] not in {e["seed"] for e in eps}
+    from dedsctl.learning.programfile import read_program
+
+    prog = read_program(out / "program.json")
+    assert prog.name == "SaccadeTrack" and prog.goal == "p_track"

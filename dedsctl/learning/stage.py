@@ -247,7 +247,8 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     progress(f"evaluating over {cfg.eval_episodes} achievable episodes (greedy, reference, random)")
     t_eval = time.perf_counter()
     evals = evaluate_stage(
-        session, stage, result.greedy, prep.supervisor, cfg.seed, EvalSettings(episodes=cfg.eval_episodes),
+        session, stage, result.greedy, prep.supervisor, cfg.seed,
+        EvalSettings(episodes=cfg.eval_episodes, cap=settings.cap),  # the level's cap, as in training
         exclude_seeds=[e.seed for e in episodes],
         is_unsafe=lambda code: not prep.supervisor.is_admissible(code),
     )
