@@ -267,7 +267,8 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
         "distractor_reaches": sum(s.get("entity") == "window" and "reach(" in s["action"] for s in steps),
         **evals,
         "policy": dict(sorted(result.greedy.items())),
-        "policy_chain": chain_of(result.greedy, steps, start, goal_index),
+        "policy_chain": chain_of(result.greedy, [s for e in episodes if e.achievable for s in e.steps],
+                                 start, goal_index),  # the path where the goal can be reached
         "program_outcomes": result.program_outcomes,
         "goal_outcomes": getattr(result, "goal_outcomes", None),
         "predicates": names,
