@@ -121,7 +121,7 @@ def episode_curve(path: Path, episodes: Sequence[Any], title: str) -> None:
     import matplotlib.pyplot as plt
 
     n = np.arange(1, len(episodes) + 1)
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig, ax = plt.subplots(figsize=(7, 4))
     ax.bar(n, [e.actions for e in episodes], color=["C0" if e.achievable else "0.75" for e in episodes],
            label="actions (grey: goal not achievable)")
     ax.set_xlabel("training episode")
@@ -133,7 +133,7 @@ def episode_curve(path: Path, episodes: Sequence[Any], title: str) -> None:
     ax.set_title(title)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="upper right", fontsize=8)
+    ax.legend(h1 + h2, l1 + l2, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=8)
     fig.tight_layout()
     _png(fig, path)
 
