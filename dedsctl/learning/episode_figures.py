@@ -27,8 +27,8 @@ import numpy as np
 
 from dedsctl.fileio import atomic_write_bytes
 
-GIF_EVERY = 15  # control ticks (60 Hz) between GIF frames: 4 frames per simulated second
-GIF_MAX_FRAMES = 120
+GIF_EVERY = 6  # control ticks (60 Hz) between GIF frames: 10 frames per simulated second (real time)
+GIF_MAX_FRAMES = 120  # 12 s of simulated time
 FRAME = (200, 150)  # each half of a frame (side view, left camera), px
 
 
@@ -182,7 +182,7 @@ def _frame(session: Any) -> np.ndarray:
 
 def greedy_gif(gif: Path, png: Path, session: Any, stage: Any, greedy: Mapping[str, str],
                metrics: Mapping[str, Any], seed: int) -> None:
-    """Play the greedy policy on the first evaluation seed, rendering every ``GIF_EVERY`` ticks."""
+    """Play the greedy policy on the first evaluation seed, rendering every ``GIF_EVERY`` control ticks."""
     from PIL import Image
 
     from dedsctl.backends.pybullet.dexter.episodes import play_episode
@@ -211,7 +211,7 @@ def greedy_gif(gif: Path, png: Path, session: Any, stage: Any, greedy: Mapping[s
     frames.append(_frame(session))
     images = [Image.fromarray(f) for f in frames]
     buf = io.BytesIO()
-    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=250, loop=0)
+    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
     atomic_write_bytes(gif, buf.getvalue())
     buf = io.BytesIO()
     images[-1].save(buf, format="PNG")
