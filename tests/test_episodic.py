@@ -43,9 +43,20 @@ A, B = "a(r)->r", "b(r)->r"
 
 def toy_stage(supervisor=None) -> LearningStage:
     spec = loads_spec(TOY)
-    preds = tuple(NS(name=p, law=d.law, inputs=tuple(d.input), program=None) for p, d in spec.predicates.items())
-    return LearningStage(1, "Toy", spec, Path("toy.yaml"), preds, (A, B), "p_b",
-                         supervisor or synthesize(spec), spec_feedback(spec))
+    preds = tuple(
+        NS(name=p, law=d.law, inputs=tuple(d.input), program=None) for p, d in spec.predicates.items()
+    )
+    return LearningStage(
+        1,
+        "Toy",
+        spec,
+        Path("toy.yaml"),
+        preds,
+        (A, B),
+        "p_b",
+        supervisor or synthesize(spec),
+        spec_feedback(spec),
+    )
 
 
 class ChainWorld:
@@ -76,13 +87,19 @@ class ChainWorld:
         else:
             self.state["p_b"] = "-"
             self.lost = self.trap
-        return {"converged": True, "controllers": [
-            {"controller": action, "law": law, "input": ["r"], "bound": action, "entity": entity}]}
+        return {
+            "converged": True,
+            "controllers": [
+                {"controller": action, "law": law, "input": ["r"], "bound": action, "entity": entity}
+            ],
+        }
 
 
 def test_q_update_by_hand():
     q = {"X0": {A: 0.5}, "10": {A: 2.0, B: -1.0}}
-    assert q_update(q, "X0", A, 1.0, "10", [A, B], False, 0.1, 0.8) == pytest.approx(0.5 + 0.1 * (1 + 1.6 - 0.5))
+    assert q_update(q, "X0", A, 1.0, "10", [A, B], False, 0.1, 0.8) == pytest.approx(
+        0.5 + 0.1 * (1 + 1.6 - 0.5)
+    )
     # terminal: no bootstrap
     assert q_update(q, "10", B, 3.0, "11", [A], True, 0.1, 0.8) == pytest.approx(-1.0 + 0.1 * (3.0 + 1.0))
     # only actions enabled at s' count (Q(10, b) is now -0.6, Q(10, a) = 2 is not enabled)
@@ -168,17 +185,29 @@ class OnlyA:
 
 def test_epsilon_greedy_picks_only_enabled_actions_in_training():
     stage = toy_stage()
-    stage = LearningStage(1, "Toy", stage.spec, stage.spec_path, stage.predicates, stage.actions, stage.goal,
-                          OnlyA(stage.supervisor), stage.feedback)
+    stage = LearningStage(
+        1,
+        "Toy",
+        stage.spec,
+        stage.spec_path,
+        stage.predicates,
+        stage.actions,
+        stage.goal,
+        OnlyA(stage.supervisor),
+        stage.feedback,
+    )
     res = train(ChainWorld(), stage, EpisodicSettings(episodes=25, epsilon=1.0), seed=1)
     firsts = [ep.steps[0] for ep in res.episodes]
     assert all(s["action"] == A for s in firsts) and set(res.q["XX"]) == {A}
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.dictionaries(st.sampled_from("abcdef"), st.floats(-10, 10), min_size=0, max_size=6),
-       st.lists(st.sampled_from("abcdef"), min_size=1, max_size=6, unique=True),
-       st.floats(0, 1), st.integers(0, 2**32 - 1))
+@given(
+    st.dictionaries(st.sampled_from("abcdef"), st.floats(-10, 10), min_size=0, max_size=6),
+    st.lists(st.sampled_from("abcdef"), min_size=1, max_size=6, unique=True),
+    st.floats(0, 1),
+    st.integers(0, 2**32 - 1),
+)
 def test_choose_only_returns_enabled_actions(row, enabled, epsilon, seed):
     q = {"s": dict(row)}
     a, how = choose(q, "s", enabled, epsilon, np.random.default_rng(seed))
@@ -196,16 +225,29 @@ def test_the_cap_ends_an_episode_and_bootstraps():
         def execute(self, action):
             super().execute(A)
             self.state["p_a"] = "0"  # a never converges: b is never enabled to succeed
-            return {"converged": False, "controllers": [
-                {"controller": action, "law": action[0], "input": ["r"], "bound": action, "entity": None}]}
+            return {
+                "converged": False,
+                "controllers": [
+                    {"controller": action, "law": action[0], "input": ["r"], "bound": action, "entity": None}
+                ],
+            }
 
     res = train(Never(), toy_stage(), EpisodicSettings(episodes=2, cap=3), seed=0)
     assert [e.actions for e in res.episodes] == [3, 3]
     assert not any(e.rewarded or e.success for e in res.episodes)
 
 
-@pytest.mark.parametrize("kw", [{"alpha": 1.5}, {"gamma": float("nan")}, {"epsilon": True}, {"episodes": 0},
-                                {"cap": 2.5}, {"catalog_scope": "forever"}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"alpha": 1.5},
+        {"gamma": float("nan")},
+        {"epsilon": True},
+        {"episodes": 0},
+        {"cap": 2.5},
+        {"catalog_scope": "forever"},
+    ],
+)
 def test_settings_are_checked(kw):
     with pytest.raises(UserError):
         EpisodicSettings(**kw)

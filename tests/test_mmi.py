@@ -28,24 +28,40 @@ def prog(name, program):
 
 
 STAGE1 = (law("p_saccade", "saccade", "head"), law("p_track", "track", "motion"))
-STAGE2 = (prog("p_SaccadeTrack", "SaccadeTrack"), law("p_reach", "reach", "left_arm"),
-          law("p_grab", "grab", "left_hand"))
-STAGE3 = (prog("p_ReachGrab", "ReachGrab"), law("p_cond", "cond", "saturated"),
-          law("p_track_blue", "track", "blue"))
+STAGE2 = (
+    prog("p_SaccadeTrack", "SaccadeTrack"),
+    law("p_reach", "reach", "left_arm"),
+    law("p_grab", "grab", "left_hand"),
+)
+STAGE3 = (
+    prog("p_ReachGrab", "ReachGrab"),
+    law("p_cond", "cond", "saturated"),
+    law("p_track_blue", "track", "blue"),
+)
 PROGRAMS = {
     "SaccadeTrack": NS(state=STAGE1, goal="p_track"),
     "ReachGrab": NS(state=STAGE2, goal="p_grab"),
 }
-FEEDBACK = {"saccade": "indirect", "track": "direct", "reach": "indirect", "grab": "direct",
-            "cond": "indirect", "SaccadeTrack": "direct", "ReachGrab": "direct"}
+FEEDBACK = {
+    "saccade": "indirect",
+    "track": "direct",
+    "reach": "indirect",
+    "grab": "direct",
+    "cond": "indirect",
+    "SaccadeTrack": "direct",
+    "ReachGrab": "direct",
+}
 
 
 def composite(*members):
     """A session result: members (law, input, bound, entity), primary last."""
-    return {"converged": True, "controllers": [
-        {"controller": f"{lw}({i})->x", "law": lw, "input": [i], "bound": b, "entity": e}
-        for lw, i, b, e in members
-    ]}
+    return {
+        "converged": True,
+        "controllers": [
+            {"controller": f"{lw}({i})->x", "law": lw, "input": [i], "bound": b, "entity": e}
+            for lw, i, b, e in members
+        ],
+    }
 
 
 def s(bindings, code):
@@ -55,10 +71,18 @@ def s(bindings, code):
 def saccade_track(entity, found=True):
     """SaccadeTrack run inside a later stage (its track rebound to `saturated`): saccade, then track."""
     steps = [
-        {"action": "saccade", "state": s(STAGE1, "XX"), "next": s(STAGE1, "1-"),
-         "result": composite(("saccade", "head", "saccade(head)->head", None))},
-        {"action": "track", "state": s(STAGE1, "1-"), "next": s(STAGE1, "11" if found else "1-"),
-         "result": composite(("track", "motion", "track(saturated)->head", entity))},
+        {
+            "action": "saccade",
+            "state": s(STAGE1, "XX"),
+            "next": s(STAGE1, "1-"),
+            "result": composite(("saccade", "head", "saccade(head)->head", None)),
+        },
+        {
+            "action": "track",
+            "state": s(STAGE1, "1-"),
+            "next": s(STAGE1, "11" if found else "1-"),
+            "result": composite(("track", "motion", "track(saturated)->head", entity)),
+        },
     ]
     return {"program": "SaccadeTrack", "actions": 2, "outcome": "1" if found else "-", "steps": steps}
 
@@ -66,12 +90,24 @@ def saccade_track(entity, found=True):
 def reach_grab(entity):
     """ReachGrab inside stage 3: SaccadeTrack, reach, grab."""
     steps = [
-        {"action": "SaccadeTrack", "state": s(STAGE2, "XXX"), "next": s(STAGE2, "1XX"),
-         "result": saccade_track(entity)},
-        {"action": "reach", "state": s(STAGE2, "1XX"), "next": s(STAGE2, "11X"),
-         "result": composite(("reach", "left_arm", "reach(left_arm)->left_arm", entity))},
-        {"action": "grab", "state": s(STAGE2, "11X"), "next": s(STAGE2, "111"),
-         "result": composite(("grab", "left_hand", "grab(left_hand)->left_hand", entity))},
+        {
+            "action": "SaccadeTrack",
+            "state": s(STAGE2, "XXX"),
+            "next": s(STAGE2, "1XX"),
+            "result": saccade_track(entity),
+        },
+        {
+            "action": "reach",
+            "state": s(STAGE2, "1XX"),
+            "next": s(STAGE2, "11X"),
+            "result": composite(("reach", "left_arm", "reach(left_arm)->left_arm", entity)),
+        },
+        {
+            "action": "grab",
+            "state": s(STAGE2, "11X"),
+            "next": s(STAGE2, "111"),
+            "result": composite(("grab", "left_hand", "grab(left_hand)->left_hand", entity)),
+        },
     ]
     return {"program": "ReachGrab", "actions": 3, "outcome": "1", "steps": steps}
 
@@ -85,7 +121,8 @@ def test_stage1_seeing_pays_one_and_a_repeat_nothing():
     track = composite(("track", "motion", "track(motion)->head", "ball"))
     first = pay_events(cat, events(STAGE1, "1-", "11", track))
     assert [(p.event.configuration, p.event.entity, p.reward) for p in first] == [
-        ("track(motion)->head", "ball", 1.0)]
+        ("track(motion)->head", "ball", 1.0)
+    ]
     assert level_reward(first) == 1.0 and level_discovery(first)
     # the same configuration on the same entity again (after losing it): no new entry, no reward
     again = pay_events(cat, events(STAGE1, "10", "11", track))
@@ -113,8 +150,15 @@ def test_stage2_see_then_grasp_pays_1_2_3_on_the_same_entity():
     assert got[1].event.entity == "ball"  # the entity its goal's event acted on
     assert level_reward(got) == 2.0 and level_reward(got, pay_programs=False) == 0.0
     assert not level_discovery(got)  # a program's success does not end the level's episode
-    assert pay_events(cat, events(STAGE2, "1XX", "11X", composite(
-        ("reach", "left_arm", "reach(left_arm)->left_arm", "ball")))) == []
+    assert (
+        pay_events(
+            cat,
+            events(
+                STAGE2, "1XX", "11X", composite(("reach", "left_arm", "reach(left_arm)->left_arm", "ball"))
+            ),
+        )
+        == []
+    )
     grab = composite(("grab", "left_hand", "grab(left_hand)->left_hand", "ball"))
     paid = pay_events(cat, events(STAGE2, "11X", "111", grab))
     assert [p.reward for p in paid] == [3.0] and level_discovery(paid) and level_reward(paid) == 3.0
@@ -143,10 +187,15 @@ def test_stage3_track_blue_after_reachgrab_pays_five():
     cat = Catalogs()
     got = pay_events(cat, events(STAGE3, "XXX", "1XX", reach_grab("ball")))
     assert [(p.event.configuration, p.event.depth, p.reward) for p in got] == [
-        ("track(saturated)->head", 2, 1.0), ("SaccadeTrack", 1, 2.0),
-        ("grab(left_hand)->left_hand", 1, 3.0), ("ReachGrab", 0, 4.0)]
-    both = composite(("track", "blue", "track(blue)->head", "ball"),
-                     ("cond", "saturated", "cond(saturated)->left_arm", "ball"))
+        ("track(saturated)->head", 2, 1.0),
+        ("SaccadeTrack", 1, 2.0),
+        ("grab(left_hand)->left_hand", 1, 3.0),
+        ("ReachGrab", 0, 4.0),
+    ]
+    both = composite(
+        ("track", "blue", "track(blue)->head", "ball"),
+        ("cond", "saturated", "cond(saturated)->left_arm", "ball"),
+    )
     paid = pay_events(cat, events(STAGE3, "1XX", "101", both))  # cond ◁ track(blue): track converged
     assert [(p.event.configuration, p.reward) for p in paid] == [("track(blue)->head", 5.0)]
     assert level_discovery(paid)
@@ -174,8 +223,15 @@ def test_an_event_without_entity_is_paid_nothing():
     assert [p.reward for p in paid] == [0.0] and cat.entries == {}
 
 
-@given(st.lists(st.tuples(st.sampled_from(["ball", "window", None]),
-                          st.sampled_from(["track", "grab", "SaccadeTrack", "cond"])), max_size=30))
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(["ball", "window", None]),
+            st.sampled_from(["track", "grab", "SaccadeTrack", "cond"]),
+        ),
+        max_size=30,
+    )
+)
 def test_eq3_invariants(seq):
     """Each paid reward is the catalog's new size; a configuration pays at most once per entity;
     the sum per entity is 1 + 2 + … + |C|."""

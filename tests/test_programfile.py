@@ -1,0 +1,155 @@
+"""program.json: a learned stage's frozen greedy policy round-trips into the session's Program, runs as the
+reference programs do, and hostile files are refused in one positioned line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from types import SimpleNamespace as NS
+
+import pytest
+
+pytest.importorskip("pybullet", reason="the session's Program type lives with the Dexter backend")
+
+from dedsctl.backends.pybullet.dexter.session import load_programs  # noqa: E402
+from dedsctl.errors import UserError  # noqa: E402
+from dedsctl.learning.episodic import load_stage  # noqa: E402
+from dedsctl.learning.programfile import (  # noqa: E402
+    read_outcome,
+    read_program,
+    resolve_program_arg,
+    write_program,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+PROGRAMS = ROOT / "robots" / "dexter" / "programs.yaml"
+TRACK, SACCADE = "track(motion)->head", "saccade(head)->head"
+
+
+@pytest.fixture(scope="module")
+def stage1():
+    return load_stage(ROOT / "specs" / "dexter-stage1.yaml", load_programs(PROGRAMS), PROGRAMS)
+
+
+def result(greedy):
+    return NS(greedy=greedy, goal_outcomes={"-": 14, "0": 0, "1": 11})
+
+
+def test_round_trip(tmp_path, stage1):
+    greedy = {"XX": TRACK, "X-": SACCADE, "1-": f"{SACCADE} ◁ {TRACK}", "10": TRACK}
+    (tmp_path / "run").mkdir()
+    path = write_program(tmp_path / "run" / "program.json", stage1, result(greedy))
+    data = json.loads(path.read_text())
+    assert data["name"] == "SaccadeTrack" and data["goal"] == "p_track" and data["version"] == 1
+    assert data["features"] == {"motion": "saturated"}  # the reference program's rebinding
+    assert data["outcome"] == {"-": 14, "0": 0, "1": 11} and not Path(data["spec"]).is_absolute()
+    prog = read_program(path)
+    assert prog.name == "SaccadeTrack" and prog.goal == "p_track" and prog.cap == 20
+    assert [b.name for b in prog.state] == ["p_saccade", "p_track"]
+    assert Path(prog.spec) == (ROOT / "specs" / "dexter-stage1.yaml").resolve()
+    assert prog.actions == stage1.actions
+    for code, action in greedy.items():
+        assert prog.choose({"p_saccade": code[0], "p_track": code[1]}) == action
+    assert prog.choose({"p_saccade": "0", "p_track": "1"}) is None  # the goal: stop
+    assert prog.choose({"p_saccade": "1", "p_track": "X"}) is None  # never seen: stop
+    assert read_outcome(path) == {"-": 14, "0": 0, "1": 11}
+    # --program NAME=RUN: the run directory or the file itself
+    assert resolve_program_arg(f"SaccadeTrack={tmp_path / 'run'}").rules == prog.rules
+    assert resolve_program_arg(f"SaccadeTrack={path}").name == "SaccadeTrack"
+    # the learned program drives the stage-2 lookup exactly as the reference does
+    programs = {**load_programs(PROGRAMS), "SaccadeTrack": prog}
+    stage2 = load_stage(ROOT / "specs" / "dexter-stage2.yaml", programs, PROGRAMS)
+    assert "SaccadeTrack" in stage2.actions and stage2.feedback["track"] == "direct"
+
+
+def good(tmp_path, stage1) -> dict:
+    path = write_program(tmp_path / "program.json", stage1, result({"XX": TRACK, "X-": SACCADE}))
+    return json.loads(path.read_text())
+
+
+def hostile(tmp_path, data=None, text=None) -> str:
+    p = tmp_path / "bad.json"
+    p.write_text(text if text is not None else json.dumps(data, indent=2))
+    with pytest.raises(UserError) as err:
+        read_program(p)
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith(str(p))
+    return msg
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d["policy"].update({"XX": "grab(left_hand)->left_hand"}), "unknown action"),
+        (lambda d: d["policy"].update({"XQ": TRACK}), "is not 2 values"),
+        (lambda d: d["policy"].update({"XXX": TRACK}), "is not 2 values"),
+        (lambda d: d.update(goal="p_grab"), "is not one of its state predicates"),
+        (lambda d: d["state"].append({"name": "p_track", "law": "track", "input": ["blue"]}), "twice"),
+        (lambda d: d["state"][0].update(colour="red"), "unknown key 'colour'"),
+        (lambda d: d.update(extra=1), "unknown key 'extra'"),
+        (lambda d: d.pop("policy"), "missing key 'policy'"),
+        (lambda d: d.update(version=2), "not supported"),
+        (lambda d: d.update(version=True), "not supported"),
+        (lambda d: d.update(cap="20"), "cap must be"),
+        (lambda d: d.update(cap=10**9), "cap must be"),
+        (lambda d: d["outcome"].update({"1": -1}), "outcome"),
+        (lambda d: d["outcome"].update({"1": 2.5}), "outcome"),
+        (lambda d: d.update(actions=[]), "non-empty list"),
+        (lambda d: d.update(actions=[TRACK, TRACK]), "twice"),
+        (lambda d: d.update(actions=[TRACK, "wave"]), "actions:"),
+        (lambda d: d.update(name="a b"), "must be a name"),
+        (lambda d: d.update(name=["x"]), "must be a name"),
+        (lambda d: d.update(policy=[]), "policy must be an object"),
+        (lambda d: d.update(features={"motion": 3}), "features"),
+        (lambda d: d.update(spec=7), "spec must be"),
+        (lambda d: d.update(format="other"), "format must be"),
+    ],
+)
+def test_hostile_content(tmp_path, stage1, edit, message):
+    data = good(tmp_path, stage1)
+    edit(data)
+    assert message in hostile(tmp_path, data)
+
+
+def test_hostile_files(tmp_path, stage1):
+    text = json.dumps(good(tmp_path, stage1)).replace('"version": 1', '"version": NaN')
+    assert "NaN is not a JSON number" in hostile(tmp_path, text=text)
+    assert "malformed JSON" in hostile(tmp_path, text='{"name": ')
+    assert "a JSON object" in hostile(tmp_path, text="[1, 2]")
+    assert "nested too deeply" in hostile(tmp_path, text="[" * 100_000 + "]" * 100_000)
+    assert "larger than the limit" in hostile(tmp_path, text=" " * 1_000_001)
+    p = tmp_path / "latin.json"
+    p.write_bytes(b'{"name": "\xff"}')
+    with pytest.raises(UserError, match="not UTF-8"):
+        read_program(p)
+
+
+def test_positions_point_at_the_problem(tmp_path, stage1):
+    data = good(tmp_path, stage1)
+    data["policy"]["XX"] = "wave(head)->head"
+    msg = hostile(tmp_path, data)
+    line = next(i for i, t in enumerate(json.dumps(data, indent=2).splitlines(), 1) if '"XX"' in t)
+    assert msg.split(":")[1] == str(line)
+
+
+@pytest.mark.parametrize(
+    ("arg", "message"),
+    [
+        ("SaccadeTrack", "NAME=RUN"),
+        ("=x", "NAME=RUN"),
+        ("a b=x", "not a program name"),
+        ("SaccadeTrack=/nonexistent/program.json", "no such file"),
+    ],
+)
+def test_program_arg_errors(arg, message):
+    with pytest.raises(UserError, match=message):
+        resolve_program_arg(arg)
+
+
+def test_program_arg_checks_the_name_and_the_run_dir(tmp_path, stage1):
+    write_program(tmp_path / "program.json", stage1, result({"XX": TRACK}))
+    with pytest.raises(UserError, match="is 'SaccadeTrack', not 'ReachGrab'"):
+        resolve_program_arg(f"ReachGrab={tmp_path}")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(UserError, match="has no program.json"):
+        resolve_program_arg(f"SaccadeTrack={tmp_path / 'empty'}")
