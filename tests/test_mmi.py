@@ -54,7 +54,7 @@ FEEDBACK = {
 
 
 def composite(*members):
-    """A session result: members (law, input, bound, entity), primary last."""
+    """A session result: members (law, input, bound, entity), primary first (as parse_action orders them)."""
     return {
         "converged": True,
         "controllers": [
@@ -246,3 +246,38 @@ def test_eq3_invariants(seq):
         n = len(cat.catalog(entity))
         assert rs == [float(k) for k in range(1, n + 1)]
         assert len(set(cat.catalog(entity))) == n
+
+
+def test_physics_track_on_the_waved_ball_pays_one():
+    """In PyBullet (stage 1, seed 0: the experimenter waves the ball): track ◁-composed with saccade
+    converges on the motion cue; the session measures the ball as the entity and eq. 3 pays 1 once."""
+    pytest.importorskip("pybullet", reason="the physics check runs Dexter in PyBullet")
+    from pathlib import Path
+
+    from dedsctl.backends.pybullet.dexter.session import DexterSession, load_programs
+    from dedsctl.backends.pybullet.dexter.settings import load_settings
+    from dedsctl.learning.episodic import load_stage
+
+    dexter = Path(__file__).resolve().parents[1] / "robots" / "dexter"
+    progs = load_programs(dexter / "programs.yaml")
+    stage = load_stage(dexter.parents[1] / "specs" / "dexter-stage1.yaml", progs, dexter / "programs.yaml")
+    session = DexterSession(load_settings(dexter / "robot.yaml"), 1, progs)
+    try:
+        assert session.reset(0).achievable
+        before = session.observe(stage.predicates)
+        result = session.execute("saccade(head)->head ◁ track(motion)->head")
+        after = session.observe(stage.predicates)
+    finally:
+        session.close()
+    assert [c["bound"] for c in result["controllers"]] == ["track(motion)->head", "saccade(head)->head"]
+    assert result["controllers"][0]["entity"] == "ball" and result["controllers"][1]["entity"] is None
+    assert stage.code(before) == "XX" and after["p_track"] == "1"
+    cat = Catalogs()
+    got = pay_events(cat, control_events(before, after, result, stage.predicates, {}, stage.feedback))
+    assert [(p.event.configuration, p.event.entity, p.reward) for p in got] == [
+        ("track(motion)->head", "ball", 1.0)
+    ]
+    assert (
+        pay_events(cat, control_events(before, after, result, stage.predicates, {}, stage.feedback))[0].reward
+        == 0
+    )

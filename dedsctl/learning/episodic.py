@@ -246,7 +246,7 @@ def _entity(result: Mapping[str, Any], payments: list[Any]) -> str | None:
             if pick(p) and p.event.entity is not None:
                 return p.event.entity
     ctrls = result.get("controllers") or []
-    return ctrls[-1].get("entity") if ctrls else None  # the last member is the primary
+    return ctrls[0].get("entity") if ctrls else None  # the primary comes first
 
 
 def train(
