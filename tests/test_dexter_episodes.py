@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 pytest.importorskip("pybullet", reason="Dexter episodes run in PyBullet")
 
-from dedsctl.backends.pybullet.dexter.episodes import run_episodes  # noqa: E402
+from dedsctl.backends.episodes import run_episodes  # noqa: E402
 from dedsctl.cli import main  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -96,8 +96,10 @@ def test_simulate_runs_a_stage_end_to_end_with_the_spec_and_its_supervisor():
 
 def test_unengaged_track_reads_the_presentation_only_before_the_robot_acts():
     """XX1 is the experimenter's doing; a patch centred later by another law (cond) leaves track at X."""
-    from dedsctl.backends.pybullet.dexter.session import DexterSession, load_programs
-    from dedsctl.backends.pybullet.dexter.settings import load_settings
+    from dedsctl.robots.dexter.session import DexterSession
+    from dedsctl.robots.dexter.settings import load_settings
+
+    from dedsctl.backends.programs import load_programs
 
     programs = load_programs(DEXTER / "programs.yaml")
     session = DexterSession(load_settings(DEXTER / "robot.yaml"), 3, programs)

@@ -57,6 +57,8 @@ def installed(tmp_path_factory) -> Path:
         "dedsctl/robots/quadruped/quadruped.urdf" in names
         and "dedsctl/robots/quadruped/quadruped.py" in names
     )
+    for part in ("__init__", "session", "laws", "body", "experimenter", "world", "sensors", "settings"):
+        assert f"dedsctl/robots/dexter/{part}.py" in names  # Dexter is a package of several modules
     env = tmp / "venv"
     venv.EnvBuilder(with_pip=True).create(env)
     py = env / "bin" / "python"
@@ -116,3 +118,17 @@ def test_installed_wheel_takes_a_robot_by_path(installed, tmp_path):
     sim = _run(installed, tmp_path, "simulate", "--robot", str(robot), "--steps", "1", "--json")
     assert sim.returncode == 0, sim.stderr
     assert json.loads(sim.stdout.splitlines()[-1])["steps"] == 1
+
+
+def test_installed_wheel_runs_an_episode_of_the_dexter_package(installed, tmp_path):
+    """Dexter's modules travel as the package dedsctl.robots.dexter and import each other from the wheel."""
+    spec = ROOT / "specs" / "dexter-stage1.yaml"
+    sim = _run(
+        installed,
+        tmp_path,
+        *("simulate", "--robot", "dexter", "--spec", str(spec), "--policy", "random"),
+        *("--episodes", "1", "--json"),
+    )
+    assert sim.returncode == 0, sim.stderr
+    summary = json.loads(sim.stdout.splitlines()[-1])
+    assert summary["summary"] and summary["episodes"] == 1 and summary["safety_violations"] == 0

@@ -16,6 +16,7 @@ joints or links the URDF lacks, a missing module or spec are one-line user error
 from __future__ import annotations
 
 import hashlib
+import importlib
 import importlib.util
 import os
 import sys
@@ -224,7 +225,17 @@ def _load_module(path: Path, robot: str, pos: Position) -> ModuleType:
         raise UserError(f"robot module '{path.name}' not found", pos)
     digest = hashlib.sha256(str(path).encode()).hexdigest()[:10]
     name = f"dedsctl_robot_{robot.replace('-', '_').replace('.', '_')}_{digest}"
-    spec = importlib.util.spec_from_file_location(name, path)
+    package = path.name == "__init__.py"  # a robot of several modules is a package (relative imports)
+    shipped = robots_dir()
+    if package and shipped is not None and path.parent.parent == shipped.resolve():
+        # a shipped package has one name (dedsctl.robots.NAME), so its laws register once
+        try:
+            module = importlib.import_module(f"dedsctl.robots.{path.parent.name}")
+        except ValueError as err:
+            raise UserError(f"robot module '{path.parent.name}': {err}", pos) from None
+        return _checked(module, path, pos)
+    locations = [str(path.parent)] if package else None
+    spec = importlib.util.spec_from_file_location(name, path, submodule_search_locations=locations)
     if spec is None or spec.loader is None:
         raise UserError(f"cannot import robot module '{path.name}'", pos)
     module = importlib.util.module_from_spec(spec)
@@ -237,10 +248,24 @@ def _load_module(path: Path, robot: str, pos: Position) -> ModuleType:
     except Exception:
         del sys.modules[name]
         raise
+    return _checked(module, path, pos)
+
+
+def _checked(module: ModuleType, path: Path, pos: Position) -> ModuleType:
     if not isinstance(getattr(module, "BODY", None), type):
         raise UserError(f"robot module '{path.name}' defines no BODY (its Body class)", pos)
     _MODULES[path] = module
     return module
+
+
+def robot_module(robot_yaml: Path) -> ModuleType:
+    """The Python module a ``robot.yaml`` names in ``module:`` (imported once per file per process)."""
+    located = load_yaml(robot_yaml)
+    rel = located.data.get("module") if isinstance(located.data, dict) else None
+    if not isinstance(rel, str):
+        raise UserError("the robot description names no module", located.position(()))
+    name = str(located.data.get("name", robot_yaml.parent.name))
+    return _load_module(robot_yaml.parent / rel, name, located.position(("module",)))
 
 
 _PARSED: dict[tuple[Path, int], RobotDescription] = {}

@@ -68,7 +68,7 @@ def simulate(
     if gif_path is not None:
         check_new([gif_path], force)  # before any work: exists without --force, or cannot be written
     if episodes is not None:
-        from dedsctl.backends.pybullet.dexter.episodes import simulate_episodes
+        from dedsctl.backends.episodes import simulate_episodes
 
         simulate_episodes(robot, spec, policy, episodes, seed, as_json, click.echo)
         return

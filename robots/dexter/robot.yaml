@@ -2,6 +2,7 @@
 # (loaded from pybullet_data, not copied), a table, a red ball with a blue patch and a window-like distractor.
 # Found by name: `--robot dexter`.  Every number below is a documented setting (docs/dexter.md).
 name: dexter
+module: __init__.py           # the package: body, laws, world, experimenter, session
 urdf: head.urdf               # torso + pan/tilt head + two optical camera frames (generate_urdf.py)
 base_link: torso
 resources:
@@ -14,7 +15,7 @@ resources:
     body: left_arm
     joints: [panda_finger_joint1, panda_finger_joint2]
     links: {tip0: panda_leftfinger, tip1: panda_rightfinger}
-laws:                         # spec law -> law kind (dedsctl/backends/pybullet/dexter/laws.py)
+laws:                         # spec law -> law kind (laws.py)
   saccade: saccade
   track: track
   reach: reach

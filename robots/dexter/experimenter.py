@@ -28,8 +28,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dedsctl.backends.pybullet._pb import pb
-from dedsctl.backends.pybullet.dexter.sensors import BALL_RADIUS
-from dedsctl.backends.pybullet.dexter.world import DexterWorld
+
+from .sensors import BALL_RADIUS
+from .world import DexterWorld
 
 Array = NDArray[np.float64]
 

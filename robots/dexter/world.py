@@ -19,18 +19,19 @@ snapshot per control tick.  What the snapshot holds and how it is measured, and 
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dedsctl.backends.pybullet._pb import pb
-from dedsctl.backends.pybullet.dexter import sensors
-from dedsctl.backends.pybullet.dexter.sensors import Blob
-from dedsctl.backends.pybullet.dexter.settings import DexterSettings
+from dedsctl.backends.pybullet.camera import Blob
+from dedsctl.backends.pybullet.scene import Scene
 from dedsctl.control.vision import StereoCamera
 from dedsctl.control.world import Configuration, WorldState
+
+from . import sensors
+from .settings import DexterSettings
 
 Array = NDArray[np.float64]
 
@@ -56,18 +57,12 @@ class DexterState(WorldState):
     ball_uid: int
 
 
-class DexterWorld:
-    """The humanoid's world in PyBullet (DIRECT unless ``gui``)."""
+class DexterWorld(Scene):
+    """The humanoid's world in PyBullet (DIRECT unless ``gui``): the generic scene of several models."""
 
     def __init__(self, settings: DexterSettings, gui: bool = False) -> None:
+        super().__init__(settings.time_step, settings.control_every, gui=gui, solver_iterations=100)
         self.settings = settings
-        self.time_step = settings.time_step
-        self.control_every = settings.control_every
-        self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
-        self.time = 0.0
-        self.rng = np.random.default_rng(0)
-        self.tick_hooks: list[Callable[[DexterWorld], None]] = []  # the experimenter, recorders
-        self._hold: int | None = None  # the experimenter's grip on the ball (a constraint)
         self._trail: deque[tuple[float, Array]] = deque()  # the ball's recent positions (motion cue)
         self._build()
 
@@ -75,27 +70,9 @@ class DexterWorld:
     def _build(self) -> None:
         c, s = self.client, self.settings
         here = s.path.parent
-        pb.resetSimulation(physicsClientId=c)
-        pb.setGravity(0, 0, -9.81, physicsClientId=c)
-        pb.setPhysicsEngineParameter(fixedTimeStep=s.time_step, numSolverIterations=100, physicsClientId=c)
-        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
-        self.floor = pb.createMultiBody(0, plane, physicsClientId=c)
-        self.ids: dict[str, int] = {
-            "robot": pb.loadURDF(str(s.head_urdf), list(s.head.neck), useFixedBase=True, physicsClientId=c)
-        }
+        self.load("robot", str(s.head_urdf), s.head.neck, fixed=True)
         for name, b in s.bodies.items():
-            orn = pb.getQuaternionFromEuler([0.0, 0.0, b.yaw])
-            self.ids[name] = pb.loadURDF(
-                b.resolve(here), list(b.base), orn, useFixedBase=not b.free, physicsClientId=c
-            )
-        self.joint_index: dict[str, dict[str, int]] = {}
-        self.link_index: dict[str, dict[str, int]] = {}
-        for name, uid in self.ids.items():
-            self.joint_index[name], self.link_index[name] = {}, {}
-            for j in range(pb.getNumJoints(uid, physicsClientId=c)):
-                info = pb.getJointInfo(uid, j, physicsClientId=c)
-                self.joint_index[name][info[1].decode()] = j
-                self.link_index[name][info[12].decode()] = j
+            self.load(name, b.resolve(here), b.base, b.yaw, fixed=not b.free)
         self.joints = [
             (res.body, self.joint_index[res.body][j]) for res in s.resources.values() for j in res.joints
         ]
@@ -163,12 +140,7 @@ class DexterWorld:
             return FINGER_FORCE
         return ARM_FORCE[self.arm_joints.index(j)] if j in self.arm_joints else 87.0
 
-    def step(self, n: int) -> None:
-        for hook in self.tick_hooks:
-            hook(self)
-        for _ in range(n):
-            pb.stepSimulation(physicsClientId=self.client)
-        self.time += n * self.time_step
+    def after_step(self) -> None:
         pos = pb.getBasePositionAndOrientation(self.ids["ball"], physicsClientId=self.client)[0]
         self._trail.append((self.time, np.asarray(pos)))
         while self._trail and self._trail[0][0] < self.time - self.settings.motion_window:
@@ -208,72 +180,34 @@ class DexterWorld:
     # -- the ball, as the experimenter handles it -------------------------------------------
     def place_ball(self, pos: Array, rpy: Array = (0.0, 0.0, 0.0)) -> None:
         """Put the ball at ``pos`` at rest (released)."""
-        self.release_ball()
-        orn = pb.getQuaternionFromEuler(list(rpy))
-        pb.resetBasePositionAndOrientation(self.ids["ball"], list(pos), orn, physicsClientId=self.client)
-        pb.resetBaseVelocity(self.ids["ball"], [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+        self.place("ball", pos, rpy)
         self._trail.clear()
 
     def hold_ball(self, pos: Array, rpy: Array = (0.0, 0.0, 0.0), max_force: float = 30.0) -> None:
         """The experimenter's hand: a constraint pulling the ball to ``pos``/``rpy`` (with bounded force)."""
-        c = self.client
-        orn = pb.getQuaternionFromEuler(list(rpy))
-        if self._hold is None:
-            self._hold = pb.createConstraint(
-                self.ids["ball"],
-                -1,
-                -1,
-                -1,
-                pb.JOINT_FIXED,
-                [0, 0, 0],
-                [0, 0, 0],
-                list(pos),
-                [0, 0, 0, 1],
-                orn,
-                physicsClientId=c,
-            )
-        pb.changeConstraint(self._hold, list(pos), orn, maxForce=max_force, physicsClientId=c)
+        self.hold("ball", pos, rpy, max_force)
 
     def release_ball(self) -> None:
-        if self._hold is not None:
-            pb.removeConstraint(self._hold, physicsClientId=self.client)
-            self._hold = None
+        self.release("ball")
 
     @property
     def holding(self) -> bool:
-        return self._hold is not None
+        return self.held("ball")
 
     # -- measurement ------------------------------------------------------------------------
     def q_measured(self) -> Array:
-        c = self.client
-        return np.array([pb.getJointState(self.ids[b], j, physicsClientId=c)[0] for b, j in self.joints])
+        return self.joint_positions(self.joints)
 
     def stereo(self, q_head: Array) -> StereoCamera:
         return self.settings.head.stereo(q_head)
 
     def camera_link_poses(self) -> list[tuple[Array, Array]]:
         """The simulated optical frames (position, rotation) of the left and right camera links."""
-        out = []
-        for side in ("left_camera", "right_camera"):
-            st = pb.getLinkState(
-                self.ids["robot"],
-                self.link_index["robot"][side],
-                computeForwardKinematics=1,
-                physicsClientId=self.client,
-            )
-            out.append((np.asarray(st[4]), np.asarray(pb.getMatrixFromQuaternion(st[5])).reshape(3, 3)))
-        return out
+        return [self.link_pose("robot", side) for side in ("left_camera", "right_camera")]
 
     def fingertip_forces(self) -> tuple[Array, tuple[frozenset[int], frozenset[int]]]:
-        arm, c = self.ids["left_arm"], self.client
-        forces, touched = [], []
-        for link in self.finger_links:
-            pts = [
-                p for p in pb.getContactPoints(bodyA=arm, linkIndexA=link, physicsClientId=c) if p[2] != arm
-            ]
-            forces.append(sum(p[9] for p in pts))
-            touched.append(frozenset(p[2] for p in pts if p[9] > 0.0))
-        return np.asarray(forces), (touched[0], touched[1])
+        forces, touched = self.contact_forces("left_arm", self.finger_links)
+        return forces, (touched[0], touched[1])
 
     def blobs(self, stereo: StereoCamera) -> dict[str, tuple[Blob, ...]]:
         return sensors.blobs(self, stereo)
@@ -323,7 +257,3 @@ class DexterWorld:
         return sensors.mask(self, seg, entity)
 
     mask_centroid = staticmethod(sensors.mask_centroid)
-
-    def close(self) -> None:
-        if pb.isConnected(self.client):
-            pb.disconnect(self.client)

@@ -2,7 +2,7 @@
 
 Joint space (every Jacobian's columns): the resources of ``robot.yaml`` in order -- head (pan,
 tilt), left arm (7), left hand (2 fingers).  Each law contributes one task term per control tick
-from the measured snapshot (:class:`~dedsctl.backends.pybullet.dexter.world.DexterState`), feeds
+from the measured snapshot (:class:`~dedsctl.robots.dexter.world.DexterState`), feeds
 its convergence monitor with a *normalised* potential (so one relative ε fits all of them), and
 observes its predicate from a snapshot:
 
@@ -38,8 +38,8 @@ from dedsctl.control.predicates import PredicateValue as P
 from dedsctl.control.vision import floored_conditioning
 
 if TYPE_CHECKING:
-    from dedsctl.backends.pybullet.dexter.body import DexterBody, DexterCommand
-    from dedsctl.backends.pybullet.dexter.world import Blob, DexterState
+    from .body import DexterBody, DexterCommand
+    from .world import Blob, DexterState
 
 Array = NDArray[np.float64]
 QUADRATIC = QuadraticPotential()

@@ -19,11 +19,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dedsctl.backends.pybullet.dexter.settings import DexterSettings
-from dedsctl.backends.pybullet.dexter.world import Blob, DexterState
 from dedsctl.control.law import Body, Command
 from dedsctl.control.world import Configuration
 from dedsctl.errors import Position, UserError
+
+from .settings import DexterSettings
+from .world import Blob, DexterState
 
 Array = NDArray[np.float64]
 

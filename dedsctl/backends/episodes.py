@@ -1,6 +1,6 @@
-"""Episodes of one Dexter stage under a policy: what ``dedsctl simulate --robot dexter --episodes N`` prints.
+"""Episodes of one stage of an episodic robot under a policy: what ``dedsctl simulate --episodes N`` prints.
 
-A stage is named by its spec file; the program of ``robots/dexter/programs.yaml`` written for that
+A stage is named by its spec file; the program of ``robots/<name>/programs.yaml`` written for that
 spec gives the stage's predicates (checked against the spec when it is loaded), its action set
 A_i and its goal.  The policy is ``program:NAME`` (a hand-written policy, which must be over the
 same predicates) or ``random`` (uniform over A_i).  Per episode the experimenter presents anew;
@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from dedsctl.backends.pybullet.dexter.session import DexterSession, Program, load_programs
-from dedsctl.backends.pybullet.dexter.settings import load_settings
+from dedsctl.backends.programs import Program, load_programs
+from dedsctl.backends.robots import robot_module
 from dedsctl.errors import Position, UserError
 
 
@@ -47,7 +47,7 @@ def find_stage(programs: dict[str, Program], programs_path: Path, spec_path: Pat
             return Stage(number, prog)
     known = ", ".join(Path(p.spec).name for p in programs.values() if p.spec)
     raise UserError(
-        f"no Dexter stage is written for {spec_path.name} (stages: {known})", Position(str(spec_path))
+        f"no stage is written for {spec_path.name} (stages: {known})", Position(str(spec_path))
     )
 
 
@@ -80,7 +80,7 @@ class Chooser:
             if [b.name for b in self.program.state] != [b.name for b in stage.program.state]:
                 raise UserError(f"program {name} is not over the predicates of stage {stage.number}")
         elif policy != "random":
-            raise UserError(f"--policy for dexter is program:NAME or random, not '{policy}'")
+            raise UserError(f"--policy for an episodic robot is program:NAME or random, not '{policy}'")
 
     def __call__(self, state: dict[str, str]) -> tuple[str | None, str]:
         if self.program is not None:
@@ -107,7 +107,9 @@ def run_episodes(
     supervisor: Any = None,
 ) -> Iterator[dict[str, Any]]:
     """Yield the step and episode records, then the summary."""
-    settings = load_settings(robot_yaml)
+    module = robot_module(Path(robot_yaml))
+    if not hasattr(module, "open_session"):
+        raise UserError(f"robot {Path(robot_yaml).parent.name} is not episodic (no open_session)")
     programs = load_programs(programs_path)
     stage = find_stage(programs, programs_path, spec_path)
     if spec is not None:
@@ -119,7 +121,7 @@ def run_episodes(
     cap = cap or stage.program.cap
     goal = stage.program.goal
     preds = stage.program.state
-    session = DexterSession(settings, stage.number, programs)
+    session = module.open_session(Path(robot_yaml), stage.number, programs)
     totals = {
         "episodes": 0,
         "achievable": 0,

@@ -1,0 +1,130 @@
+"""Programs: hand-written (or learned) policies over a spec's predicates, run as one action of a later stage.
+
+A program (``robots/<name>/programs.yaml``) names its goal predicate, its stage's action set A_i (a
+random policy draws from it), the predicates of the spec it was written for, and rules over their
+values (first match wins).  Used as an action of a later stage it is one temporally extended action
+with three outcomes (−, 0, 1: Fig. 1 of Hart, Sen & Grupen); its predicate reads X before it ever ran.
+Nothing here knows a robot or a simulator: :mod:`dedsctl.backends.session` runs programs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from dedsctl.errors import Position, UserError
+from dedsctl.spec.yamlpos import load_yaml
+from dedsctl.synthesis.controllers import Composite, Controller, normalize_action_name
+
+
+@dataclass(frozen=True)
+class PredicateBinding:
+    """One predicate of a spec: a law on inputs, or a program's outcome."""
+
+    name: str
+    law: str | None
+    inputs: tuple[str, ...] = ()
+    program: str | None = None
+
+
+def predicate_bindings(spec: Any) -> tuple[PredicateBinding, ...]:
+    """From a loaded spec (``spec.predicates``: name -> object with ``law``, ``input``, ``program``)."""
+    out = []
+    for name, p in spec.predicates.items():
+        out.append(PredicateBinding(str(name), p.law, tuple(p.input or ()), getattr(p, "program", None)))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class Rule:
+    when: dict[str, tuple[str, ...]]  # predicate -> accepted values (all must hold)
+    action: str  # an action name, or "stop"
+
+    def matches(self, state: Mapping[str, str]) -> bool:
+        return all(state[p] in vals for p, vals in self.when.items())
+
+
+@dataclass(frozen=True)
+class Program:
+    """A hand-written (or learned) policy: first matching rule wins."""
+
+    name: str
+    goal: str  # the predicate whose 1 ends it
+    actions: tuple[str, ...]  # the stage's action set A_i (random policies draw from it)
+    rules: tuple[Rule, ...]
+    state: tuple[PredicateBinding, ...] = ()  # its spec's predicates, in order
+    cap: int = 20
+    features: dict[str, str] = field(default_factory=dict)  # feature rebinding when run inside another stage
+    spec: str | None = None  # the spec file it was written for (relative to programs.yaml)
+
+    def choose(self, state: Mapping[str, str]) -> str | None:
+        for rule in self.rules:
+            if rule.matches(state):
+                return None if rule.action == "stop" else rule.action
+        return None
+
+
+def load_programs(path: Path) -> dict[str, Program]:
+    """``programs.yaml``: name -> {goal, actions, policy: [{when: {p: v | [v...]}, do: action}], cap}."""
+    pos = Position(str(path))
+    try:
+        data = load_yaml(path).data  # bounded, positioned errors
+        out = {}
+        for name, d in data.items():
+            rules = []
+            for r in d["policy"]:
+                when = {
+                    str(k): tuple(str(x) for x in (v if isinstance(v, list) else [v]))
+                    for k, v in (r.get("when") or {}).items()
+                }
+                rules.append(Rule(when, normalize_action_name(str(r["do"])) if r["do"] != "stop" else "stop"))
+            actions = tuple(normalize_action_name(str(a)) for a in d["actions"])
+            state = tuple(
+                PredicateBinding(
+                    str(p), v.get("law"), tuple(str(r) for r in v.get("input") or ()), v.get("program")
+                )
+                for p, v in d["state"].items()
+            )
+            names = {b.name for b in state}
+            for r in rules:
+                for p in r.when:
+                    if p not in names:
+                        raise UserError(f"program {name}: rule names unknown predicate '{p}'", pos)
+            if d["goal"] not in names:
+                raise UserError(f"program {name}: goal '{d['goal']}' is not one of its predicates", pos)
+            for r in rules:
+                if r.action != "stop" and r.action not in actions:
+                    raise UserError(f"program {name}: action '{r.action}' is not in its actions", pos)
+            out[str(name)] = Program(
+                name=str(name),
+                goal=str(d["goal"]),
+                actions=actions,
+                rules=tuple(rules),
+                state=state,
+                cap=int(d.get("cap", 20)),
+                features={str(k): str(v) for k, v in (d.get("features") or {}).items()},
+                spec=d.get("spec"),
+            )
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError) as err:
+        raise UserError(f"cannot read programs: {err}", pos) from None
+    return out
+
+
+def parse_action(name: str, programs: Mapping[str, Program]) -> Composite | str:
+    """``law(in)->out ◁ …`` as a composite (primary first), or a program's name."""
+    name = normalize_action_name(name)
+    if name in programs:
+        return name
+    chain = []
+    for part in reversed(name.split("◁")):
+        part = part.strip()
+        head, _, outs = part.partition("->")
+        law, _, ins = head.partition("(")
+        if not outs or not ins.endswith(")"):
+            raise UserError(f"cannot read action '{name}' (want law(inputs)->outputs)")
+        chain.append(Controller(law, tuple(ins[:-1].split(",")), tuple(outs.split(",")), None))
+    return Composite(tuple(chain))

@@ -1,0 +1,154 @@
+"""A PyBullet world of several models: loading, joint and link indices, stepping with hooks, contacts, grips.
+
+The quadruped's :class:`~dedsctl.backends.pybullet.world.PyBulletWorld` is one URDF on a floor; a robot
+of several models (two arms, a head, objects on a table) needs them loaded side by side, each joint and
+link found by its model's name, a hook every control tick (an experimenter, a recorder), contact forces
+on named links (what a load cell would read), and a bounded-force grip on a free object (an
+experimenter's hand).  A robot's own world (``robots/dexter/world.py``) subclasses :class:`Scene`
+and adds what it measures.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dedsctl.backends.pybullet._pb import pb
+
+Array = NDArray[np.float64]
+
+
+class Scene:
+    """Models in one PyBullet client (DIRECT unless ``gui``), a floor, a clock and tick hooks."""
+
+    def __init__(
+        self, time_step: float, control_every: int, gui: bool = False, solver_iterations: int = 100
+    ) -> None:
+        self.time_step = time_step
+        self.control_every = control_every
+        self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        self.time = 0.0
+        self.rng = np.random.default_rng(0)
+        self.tick_hooks: list[Callable[[Any], None]] = []  # called every control tick, before stepping
+        self.ids: dict[str, int] = {}
+        self.joint_index: dict[str, dict[str, int]] = {}
+        self.link_index: dict[str, dict[str, int]] = {}
+        self._grips: dict[str, int] = {}  # model -> the constraint holding it
+        c = self.client
+        pb.resetSimulation(physicsClientId=c)
+        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        pb.setPhysicsEngineParameter(
+            fixedTimeStep=time_step, numSolverIterations=solver_iterations, physicsClientId=c
+        )
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+        self.floor = pb.createMultiBody(0, plane, physicsClientId=c)
+
+    # -- models -----------------------------------------------------------------------------
+    def load(self, name: str, urdf: str, base: Sequence[float], yaw: float = 0.0, fixed: bool = True) -> int:
+        """Load model ``name`` from ``urdf`` at ``base`` turned by ``yaw``; index its joints and links."""
+        c = self.client
+        orn = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
+        uid = pb.loadURDF(urdf, list(base), orn, useFixedBase=fixed, physicsClientId=c)
+        self.ids[name] = uid
+        self.joint_index[name], self.link_index[name] = {}, {}
+        for j in range(pb.getNumJoints(uid, physicsClientId=c)):
+            info = pb.getJointInfo(uid, j, physicsClientId=c)
+            self.joint_index[name][info[1].decode()] = j
+            self.link_index[name][info[12].decode()] = j
+        return uid
+
+    def joint_positions(self, joints: Sequence[tuple[str, int]]) -> Array:
+        """Measured positions of (model, joint index) pairs."""
+        c = self.client
+        return np.array([pb.getJointState(self.ids[m], j, physicsClientId=c)[0] for m, j in joints])
+
+    def link_pose(self, model: str, link: str) -> tuple[Array, Array]:
+        """World position and rotation matrix of a named link (its URDF frame)."""
+        st = pb.getLinkState(
+            self.ids[model],
+            self.link_index[model][link],
+            computeForwardKinematics=1,
+            physicsClientId=self.client,
+        )
+        return np.asarray(st[4]), np.asarray(pb.getMatrixFromQuaternion(st[5])).reshape(3, 3)
+
+    def base_pose(self, model: str) -> tuple[Array, Array]:
+        pos, orn = pb.getBasePositionAndOrientation(self.ids[model], physicsClientId=self.client)
+        return np.asarray(pos), np.asarray(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+
+    # -- time -------------------------------------------------------------------------------
+    def step(self, n: int) -> None:
+        """One control tick: the hooks act, then ``n`` physics steps."""
+        for hook in self.tick_hooks:
+            hook(self)
+        for _ in range(n):
+            pb.stepSimulation(physicsClientId=self.client)
+        self.time += n * self.time_step
+        self.after_step()
+
+    def after_step(self) -> None:
+        """What a subclass records after every control tick (nothing here)."""
+
+    # -- contacts ---------------------------------------------------------------------------
+    def contact_forces(self, model: str, links: Sequence[int]) -> tuple[Array, tuple[frozenset[int], ...]]:
+        """Per link of ``model``: the summed normal force of its contacts with other models, and their ids."""
+        uid, c = self.ids[model], self.client
+        forces, touched = [], []
+        for link in links:
+            pts = [
+                p for p in pb.getContactPoints(bodyA=uid, linkIndexA=link, physicsClientId=c) if p[2] != uid
+            ]
+            forces.append(sum(p[9] for p in pts))
+            touched.append(frozenset(p[2] for p in pts if p[9] > 0.0))
+        return np.asarray(forces), tuple(touched)
+
+    # -- a hand that holds a free model -----------------------------------------------------
+    def place(self, model: str, pos: Sequence[float], rpy: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        """Put a free model at ``pos``/``rpy`` at rest (released)."""
+        self.release(model)
+        c, uid = self.client, self.ids[model]
+        pb.resetBasePositionAndOrientation(
+            uid, list(pos), pb.getQuaternionFromEuler(list(rpy)), physicsClientId=c
+        )
+        pb.resetBaseVelocity(uid, [0, 0, 0], [0, 0, 0], physicsClientId=c)
+
+    def hold(
+        self,
+        model: str,
+        pos: Sequence[float],
+        rpy: Sequence[float] = (0.0, 0.0, 0.0),
+        max_force: float = 30.0,
+    ) -> None:
+        """A constraint pulling a free model to ``pos``/``rpy`` with bounded force (a hand)."""
+        c = self.client
+        orn = pb.getQuaternionFromEuler(list(rpy))
+        if model not in self._grips:
+            self._grips[model] = pb.createConstraint(
+                self.ids[model],
+                -1,
+                -1,
+                -1,
+                pb.JOINT_FIXED,
+                [0, 0, 0],
+                [0, 0, 0],
+                list(pos),
+                [0, 0, 0, 1],
+                orn,
+                physicsClientId=c,
+            )
+        pb.changeConstraint(self._grips[model], list(pos), orn, maxForce=max_force, physicsClientId=c)
+
+    def release(self, model: str) -> None:
+        grip = self._grips.pop(model, None)
+        if grip is not None:
+            pb.removeConstraint(grip, physicsClientId=self.client)
+
+    def held(self, model: str) -> bool:
+        return model in self._grips
+
+    def close(self) -> None:
+        if pb.isConnected(self.client):
+            pb.disconnect(self.client)

@@ -1,0 +1,132 @@
+"""Episodes of an episodic robot: reset with an experimenter, actions (composites and programs), outcomes.
+
+A *session* holds one world, one body, one experimenter and the control-basis runtime for one stage.
+An action is either a subject-to composite of the stage's laws -- run by the robot-generic runtime
+to its primary's convergence event or the timeout -- or a *program* of an earlier stage
+(:mod:`dedsctl.backends.programs`): its policy is run, one action of its own level at a time, until
+its goal predicate reads 1 or its action cap; its own predicate then reads the goal's value
+(−, 0 or 1), and X before it ever ran (Fig. 1 of Hart, Sen & Grupen: a program is one temporally
+extended action with three outcomes).  A program's predicates are those of the spec it was written for.
+
+Nothing here imports a simulator: the robot (e.g. ``robots/dexter/session.py``) builds its world, body
+and experimenter and hands them over.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from typing import Any, Protocol
+
+import numpy as np
+
+from dedsctl.backends.programs import PredicateBinding, Program, parse_action
+from dedsctl.control.law import Body
+from dedsctl.control.predicates import PredicateValue as P
+from dedsctl.control.runtime import ExecutionSettings, Runtime
+from dedsctl.synthesis.controllers import Composite
+
+
+class Presentation(Protocol):
+    """What an experimenter presented in one episode (the robot's own class carries more)."""
+
+    achievable: bool  # whether what the stage's goal needs was presented
+    mode: str  # a word for the presentation ("absent", "handed", ...)
+
+
+class Experimenter(Protocol):
+    """Sets up each episode (seeded) and may act on the world every control tick."""
+
+    def begin(self, world: Any, rng: np.random.Generator) -> Presentation: ...
+
+    def tick(self, world: Any) -> None: ...
+
+
+class EpisodicSession:
+    """One stage of an episodic robot: world, body, experimenter and runtime.
+
+    ``world`` is a :class:`~dedsctl.control.world.World` that also has ``tick_hooks`` (called every
+    control tick), ``rng`` (sensor noise), ``time_step``, ``step(n)`` and ``close()``.
+    """
+
+    def __init__(
+        self,
+        world: Any,
+        body: Body,
+        experimenter: Experimenter,
+        stage: int,
+        programs: Mapping[str, Program],
+        execution: ExecutionSettings,
+        present_settle: float = 0.3,
+    ) -> None:
+        self.stage = stage
+        self.programs = dict(programs)
+        self.world = world
+        self.body = body
+        self.experimenter = experimenter
+        self.world.tick_hooks.append(self.experimenter.tick)
+        self.runtime = Runtime(self.world, self.body, (), execution)
+        self.present_settle = present_settle  # s the presented objects are given to come to rest
+        self.outcomes: dict[str, P] = {}
+        self.features: dict[str, str] = {}
+        self.sim_steps = 0
+
+    # -- episodes ---------------------------------------------------------------------------
+    def reset(self, seed: int) -> Presentation:
+        rng = np.random.default_rng(seed)
+        self.world.rng = np.random.default_rng(seed + 1_000_003)
+        self.runtime.reset(rng)
+        presentation = self.experimenter.begin(self.world, rng)
+        self.world.step(int(self.present_settle / self.world.time_step))
+        self.outcomes = {}
+        self.features = {}
+        return presentation
+
+    def observe(self, predicates: Sequence[PredicateBinding]) -> dict[str, str]:
+        state = self.world.snapshot()
+        out = {}
+        for p in predicates:
+            if p.program is not None:
+                out[p.name] = self.outcomes.get(p.program, P.UNKNOWN).value
+            else:
+                inputs = tuple(self.features.get(r, r) for r in p.inputs)
+                out[p.name] = self.body.law_for(p.law).observe(self.body, inputs, state).value
+        return out
+
+    # -- actions ----------------------------------------------------------------------------
+    def execute(self, action: str) -> dict[str, Any]:
+        """Run one action of the current level; returns what happened (for the step record)."""
+        parsed = parse_action(action, self.programs)
+        if isinstance(parsed, str):
+            return self.run_program(parsed)
+        bound = Composite(
+            tuple(
+                replace(c, input=tuple(self.features.get(r, r) for r in c.input)) for c in parsed.controllers
+            )
+        )
+        ex = self.runtime.execute(bound)
+        self.sim_steps += ex.sim_steps
+        return {"converged": ex.converged, "sim_steps": ex.sim_steps}
+
+    def run_program(self, name: str, cap: int | None = None) -> dict[str, Any]:
+        """Run program ``name`` to its goal or its cap; its predicate then reads the goal's value."""
+        prog = self.programs[name]
+        preds = prog.state
+        saved = self.features
+        self.features = {**prog.features, **saved}
+        actions = 0
+        state = self.observe(preds)
+        while actions < (cap or prog.cap) and state[prog.goal] != "1":
+            choice = prog.choose(state)
+            if choice is None:
+                break
+            self.execute(choice)
+            actions += 1
+            state = self.observe(preds)
+        value = P(state[prog.goal])
+        self.outcomes[name] = P.NO_REFERENCE if value is P.UNKNOWN else value
+        self.features = saved
+        return {"program": name, "actions": actions, "outcome": self.outcomes[name].value}
+
+    def close(self) -> None:
+        self.world.close()
