@@ -254,8 +254,10 @@ def test_physics_track_on_the_waved_ball_pays_one():
     pytest.importorskip("pybullet", reason="the physics check runs Dexter in PyBullet")
     from pathlib import Path
 
-    from dedsctl.backends.pybullet.dexter.session import DexterSession, load_programs
-    from dedsctl.backends.pybullet.dexter.settings import load_settings
+    from dedsctl.robots.dexter.session import DexterSession
+    from dedsctl.robots.dexter.settings import load_settings
+
+    from dedsctl.backends.programs import load_programs
     from dedsctl.learning.episodic import load_stage
 
     dexter = Path(__file__).resolve().parents[1] / "robots" / "dexter"

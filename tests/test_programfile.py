@@ -9,12 +9,10 @@ from types import SimpleNamespace as NS
 
 import pytest
 
-pytest.importorskip("pybullet", reason="the session's Program type lives with the Dexter backend")
-
-from dedsctl.backends.pybullet.dexter.session import load_programs  # noqa: E402
-from dedsctl.errors import UserError  # noqa: E402
-from dedsctl.learning.episodic import load_stage  # noqa: E402
-from dedsctl.learning.programfile import (  # noqa: E402
+from dedsctl.backends.programs import load_programs
+from dedsctl.errors import UserError
+from dedsctl.learning.episodic import load_stage
+from dedsctl.learning.programfile import (
     read_outcome,
     read_program,
     resolve_program_arg,

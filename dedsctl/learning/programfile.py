@@ -18,8 +18,10 @@ import re
 from pathlib import Path
 from typing import Any
 
+from dedsctl.backends.programs import PredicateBinding, Program, Rule, parse_action
 from dedsctl.errors import Position, UserError
 from dedsctl.fileio import atomic_write_text, read_text
+from dedsctl.synthesis.controllers import normalize_action_name
 
 FORMAT = "dedsctl-program"
 VERSION = 1
@@ -133,11 +135,8 @@ def _check_str_list(ck: _Checker, value: Any, what: str, near: str) -> list[str]
     return value
 
 
-def read_program(path: str | Path) -> Any:
+def read_program(path: str | Path) -> Program:
     """The session's Program from a program.json, or one positioned UserError."""
-    from dedsctl.backends.pybullet.dexter.session import PredicateBinding, Program, Rule, parse_action
-    from dedsctl.synthesis.controllers import normalize_action_name
-
     file = str(path)
     text = read_text(path, "program.json", limit=MAX_BYTES)
     ck = _Checker(text, file)
@@ -262,7 +261,7 @@ def read_outcome(path: str | Path) -> dict[str, int]:
     return {k: int(v) for k, v in data["outcome"].items()}
 
 
-def resolve_program_arg(text: str) -> Any:
+def resolve_program_arg(text: str) -> Program:
     """``--program NAME=RUN``: RUN a run directory (its program.json) or a program.json; the file's
     program must be called NAME."""
     name, sep, where = text.partition("=")
