@@ -14,6 +14,9 @@ Modules, one job each:
 * :mod:`~dedsctl.learning.rundir` -- atomic files, run directories, versions;
 * :mod:`~dedsctl.learning.run` -- new/resume/transfer runs, checkpoints, outputs;
 * :mod:`~dedsctl.learning.figures` -- learning curve (Fig. 5) and policy automaton (Fig. 6).
+* :mod:`~dedsctl.learning.mmi` -- the multi-modal imperative: per-entity catalogs, eq. 3 (paper 000);
+* :mod:`~dedsctl.learning.episodic` -- episodic tabular Q(s, a) paid by the MMI (``train``);
+* :mod:`~dedsctl.learning.programfile` -- program.json, a learned program as one action of a later stage.
 """
 
 from dedsctl.learning.actions import ActionSpace
