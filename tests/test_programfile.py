@@ -151,3 +151,31 @@ def test_program_arg_checks_the_name_and_the_run_dir(tmp_path, stage1):
     (tmp_path / "empty").mkdir()
     with pytest.raises(UserError, match="has no program.json"):
         resolve_program_arg(f"SaccadeTrack={tmp_path / 'empty'}")
+
+
+def test_a_learned_program_runs_as_one_action_of_the_next_stage(tmp_path, stage1):
+    """In PyBullet: a learned SaccadeTrack (cap 2) replaces the reference in a stage-2 session; executed as
+    one action it follows its own policy on `saturated` and its predicate reads its goal's outcome."""
+    pytest.importorskip("pybullet", reason="the session runs Dexter in PyBullet")
+    from dedsctl.robots.dexter.session import DexterSession
+    from dedsctl.robots.dexter.settings import load_settings
+
+    greedy = {"XX": TRACK, "X-": f"{SACCADE} ◁ {TRACK}", "1-": f"{SACCADE} ◁ {TRACK}", "10": TRACK}
+    prog = read_program(write_program(tmp_path / "program.json", stage1, result(greedy), cap=2))
+    programs = {**load_programs(PROGRAMS), "SaccadeTrack": prog}
+    stage2 = load_stage(ROOT / "specs" / "dexter-stage2.yaml", programs, PROGRAMS)
+    session = DexterSession(load_settings(ROOT / "robots" / "dexter" / "robot.yaml"), 2, programs)
+    try:
+        session.reset(1)
+        assert session.observe(stage2.predicates)["p_SaccadeTrack"] == "X"
+        out = session.execute("SaccadeTrack")
+        after = session.observe(stage2.predicates)
+    finally:
+        session.close()
+    assert out["program"] == "SaccadeTrack" and 1 <= out["actions"] <= prog.cap == 2
+    assert len(out["steps"]) == out["actions"]
+    assert out["outcome"] in ("-", "0", "1") and after["p_SaccadeTrack"] == out["outcome"]
+    for step in out["steps"]:
+        assert step["action"] == greedy["".join(step["state"][p] for p in ("p_saccade", "p_track"))]
+        track = next(c for c in step["result"]["controllers"] if c["law"] == "track")
+        assert track["bound"] == "track(saturated)->head"  # the program's features rebinding
