@@ -50,6 +50,7 @@ class FakeSession:
     def __init__(self, *args: Any, **kw: Any) -> None:
         self.world = FakeWorld()
         self.body = FakeBody()
+        self.settings = SimpleNamespace(raw={"experimenter": {"stage1": {"direction": list(DIRECTION)}}})
         self.programs: dict[str, Any] = {}
         self.sim_steps = 0
         self.resets: list[int] = []

@@ -20,8 +20,8 @@ from dedsctl.learning.posture import PostureDistribution
 
 pytest.importorskip("pybullet", reason="the Dexter stage code imports the PyBullet session")
 
-from dedsctl.backends.pybullet.dexter.episodes import Stage  # noqa: E402
-from dedsctl.backends.pybullet.dexter.session import PredicateBinding, Program, Rule  # noqa: E402
+from dedsctl.backends.episodes import Stage  # noqa: E402
+from dedsctl.backends.programs import PredicateBinding, Program, Rule  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGE1 = ROOT / "specs" / "dexter-stage1.yaml"

@@ -108,8 +108,8 @@ def load_curriculum(path: str | Path) -> Curriculum:
 
 def check_stage_programs(stages: Sequence[CurriculumStage], robot: str, located: Any) -> None:
     """Each stage's name is the program its spec's stage learns (later specs call it by that name)."""
-    from dedsctl.backends.pybullet.dexter.episodes import find_stage
-    from dedsctl.backends.pybullet.dexter.session import load_programs
+    from dedsctl.backends.episodes import find_stage
+    from dedsctl.backends.programs import load_programs
     from dedsctl.backends.robots import find_robot
 
     programs_path = find_robot(robot).parent / "programs.yaml"

@@ -13,7 +13,7 @@ drawn is recorded):
 
 Each gives ``{episodes, success_rate, mean_actions}`` plus the counts behind them (successes,
 safety violations, reaches to the distractor, fallbacks).  The episodes are played by the one
-episode loop of :func:`dedsctl.backends.pybullet.dexter.episodes.play_episode`, so evaluation and
+episode loop of :func:`dedsctl.backends.episodes.play_episode`, so evaluation and
 ``dedsctl simulate`` act, observe and judge safety identically.
 """
 
@@ -161,7 +161,7 @@ def evaluate_stage(
     ``stage`` is the episodes code's Stage (its program: predicates, actions, goal, cap); the
     reference is that program itself.
     """
-    from dedsctl.backends.pybullet.dexter.episodes import play_episode
+    from dedsctl.backends.episodes import play_episode
 
     prog = stage.program
     cap = settings.cap or prog.cap

@@ -185,7 +185,7 @@ def greedy_gif(gif: Path, png: Path, session: Any, stage: Any, greedy: Mapping[s
     """Play the greedy policy on the first evaluation seed, rendering every ``GIF_EVERY`` control ticks."""
     from PIL import Image
 
-    from dedsctl.backends.pybullet.dexter.episodes import play_episode
+    from dedsctl.backends.episodes import play_episode
     from dedsctl.learning.episode_eval import Enabled, GreedyChooser
 
     seeds = metrics["greedy_eval"].get("seeds") or [None]

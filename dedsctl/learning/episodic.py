@@ -169,8 +169,8 @@ def load_stage(
 ) -> LearningStage:
     """The stage written for ``spec_path`` in ``programs_path`` (programs.yaml), its spec checked and its
     supervisor synthesized; ``programs`` are the session's (a learned program may replace a reference)."""
-    from dedsctl.backends.pybullet.dexter.episodes import check_spec, find_stage
-    from dedsctl.backends.pybullet.dexter.session import load_programs
+    from dedsctl.backends.episodes import check_spec, find_stage
+    from dedsctl.backends.programs import load_programs
     from dedsctl.spec import load_spec
     from dedsctl.synthesis import synthesize
 
@@ -246,7 +246,7 @@ def _entity(result: Mapping[str, Any], payments: list[Any]) -> str | None:
             if pick(p) and p.event.entity is not None:
                 return p.event.entity
     ctrls = result.get("controllers") or []
-    return ctrls[-1].get("entity") if ctrls else None  # the last member is the primary
+    return ctrls[0].get("entity") if ctrls else None  # the primary comes first
 
 
 def train(

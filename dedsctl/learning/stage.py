@@ -77,10 +77,11 @@ def check_task(robot: str, task: str) -> None:
 
 
 # ----------------------------------------------------------------------------- seams (tests replace these)
-def open_session(settings: Any, stage_number: int, programs: Mapping[str, Any]) -> Any:
-    from dedsctl.backends.pybullet.dexter.session import DexterSession
+def open_session(robot_yaml: Path, stage_number: int, programs: Mapping[str, Any]) -> Any:
+    """The robot's episodic session of one stage, through its module (as ``run_episodes`` opens it)."""
+    from dedsctl.backends.robots import robot_module
 
-    return DexterSession(settings, stage_number, programs)
+    return robot_module(robot_yaml).open_session(robot_yaml, stage_number, programs)
 
 
 def train(session: Any, stage: Any, settings: Any, seed: int, on_episode: Callable[[Any], None]) -> Any:
@@ -92,7 +93,7 @@ def train(session: Any, stage: Any, settings: Any, seed: int, on_episode: Callab
 # ----------------------------------------------------------------------------- the pieces
 @dataclass
 class Prepared:
-    settings: Any
+    robot_yaml: Path
     programs_path: Path
     programs: dict[str, Any]  # the session's: programs.yaml's, learned ones replacing theirs by name
     stage: Any  # the episodes code's Stage (its reference program): what evaluation plays
@@ -111,9 +112,8 @@ def learned_program_path(text: str) -> Path:
 
 def prepare(cfg: StageConfig) -> Prepared:
     """Load robot, programs, stage, spec and supervisor; every problem a UserError before any physics."""
-    from dedsctl.backends.pybullet.dexter.episodes import find_stage
-    from dedsctl.backends.pybullet.dexter.session import load_programs
-    from dedsctl.backends.pybullet.dexter.settings import load_settings
+    from dedsctl.backends.episodes import find_stage
+    from dedsctl.backends.programs import load_programs
     from dedsctl.backends.robots import find_robot
     from dedsctl.learning.episodic import load_stage
 
@@ -135,7 +135,7 @@ def prepare(cfg: StageConfig) -> Prepared:
         programs[prog.name] = prog
         learned[prog.name] = str(learned_program_path(text))
     learning = load_stage(cfg.spec, programs, programs_path)  # the spec checked, its supervisor made
-    return Prepared(load_settings(robot_yaml), programs_path, programs, stage, learning, learned)
+    return Prepared(robot_yaml, programs_path, programs, stage, learning, learned)
 
 
 def resolve_program(arg: str) -> Any:
@@ -201,7 +201,7 @@ def run_stage(cfg: StageConfig, progress: Callable[[str], None] = lambda s: None
             "programs_yaml": str(prep.programs_path), "figures": cfg.figures, "versions": rundir.versions(),
         }
         rundir.atomic_write_json(out / rundir.CONFIG, config)
-        session = open_session(prep.settings, prep.stage.number, prep.programs)
+        session = open_session(prep.robot_yaml, prep.stage.number, prep.programs)
         try:
             metrics = _learn_and_evaluate(cfg, prep, settings, session, out, progress)
         finally:
@@ -224,7 +224,8 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     if stage.number == 1:
         posture = PostureDistribution(session.body.saccade_postures)
         session.body.saccade_weights = posture.weights
-        direction = prep.settings.raw["experimenter"]["stage1"]["direction"]
+        raw = getattr(getattr(session, "settings", None), "raw", {}) or {}
+        direction = ((raw.get("experimenter") or {}).get("stage1") or {}).get("direction")
     before_bits = posture.entropy_bits() if posture is not None else 0.0
     lines: list[bytes] = []
 
