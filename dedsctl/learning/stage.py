@@ -171,11 +171,25 @@ def chain_of(policy: Mapping[str, str], steps: list[dict[str, Any]], start: str,
     return chain
 
 
+def _value(r: Any) -> str:
+    return f"{float(r):g}"
+
+
 def mmi_rewards(episodes: list[Any]) -> dict[str, Any]:
+    """The level's reward per episode and in all; how often each value was paid -- per step (this
+    level's reward) and per MMI event (eq. 3's |C|, at any depth: inside programs too)."""
     per = [float(e.reward) for e in episodes]
-    values = Counter(str(int(r)) if float(r).is_integer() else str(r) for e in episodes for r in
-                     (s.get("reward", 0) for s in e.steps) if r)
-    return {"total": sum(per), "per_episode": per, "paid_steps_by_value": dict(sorted(values.items()))}
+    steps: Counter[str] = Counter()
+    events: Counter[str] = Counter()
+    for e in episodes:
+        for s in e.steps:
+            if s.get("reward"):
+                steps[_value(s["reward"])] += 1
+            for ev in s.get("events") or ():
+                if ev.get("reward"):
+                    events[_value(ev["reward"])] += 1
+    return {"total": sum(per), "per_episode": per, "paid_steps_by_value": dict(sorted(steps.items())),
+            "paid_events_by_value": dict(sorted(events.items()))}
 
 
 def _record(e: Any) -> dict[str, Any]:
