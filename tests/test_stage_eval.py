@@ -218,3 +218,18 @@ def test_a_short_physics_stage_one_run(tmp_path):
 
     prog = read_program(out / "program.json")
     assert prog.name == "SaccadeTrack" and prog.goal == "p_track"
+
+
+def test_policy_graph_draws_a_program_action_as_the_abstract_transition_icon(tmp_path):
+    from dedsctl.learning.episode_figures import policy_graph
+
+    steps = [{"state": "XXX", "action": "SaccadeTrack", "next": "1XX"},
+             {"state": "XXX", "action": "SaccadeTrack", "next": "-XX"},
+             {"state": "1XX", "action": "reach(left_arm)->left_arm", "next": "11X"}]
+    policy = {"XXX": "SaccadeTrack", "1XX": "reach(left_arm)->left_arm"}
+    policy_graph(tmp_path / "p.svg", tmp_path / "p.dot", policy, steps, {"SaccadeTrack"}, "t", "XXX")
+    dot = (tmp_path / "p.dot").read_text()
+    assert '"program-1" [label=<<B>SaccadeTrack</B>' in dot  # the program's box
+    assert 'XXX -> "program-1"' in dot
+    assert '"program-1" -> "-XX" [label="50%"]' in dot and '"program-1" -> "1XX"' in dot
+    assert '"1XX" -> "11X"' in dot and "reach(left_arm)-&gt;left_arm" in dot

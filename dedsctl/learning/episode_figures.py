@@ -39,7 +39,8 @@ def write_all(out: Path, metrics: Mapping[str, Any], episodes: Sequence[Any], st
     programs = set(getattr(session, "programs", {}) or {})
     w = policy_graph(out / "policy.svg", out / "policy.dot", greedy, steps, programs,
                      f"{metrics['program']} (stage {metrics['stage']}): "
-                     f"({', '.join(metrics['predicates'])})", "X" * len(metrics["predicates"]))
+                     f"({', '.join(metrics['predicates'])})", "X" * len(metrics["predicates"]),
+                     metrics["predicates"].index(getattr(stage.program, "goal", metrics["predicates"][-1])))
     if w:
         warnings.append(w)
     episode_curve(out / "episodes.png", episodes, f"{metrics['program']}: training episodes")
@@ -58,8 +59,11 @@ def _html(text: str) -> str:
 
 
 def policy_graph(svg: Path, dot: Path, greedy: Mapping[str, str], steps: Sequence[dict[str, Any]],
-                 programs: set[str], title: str, start: str) -> str | None:
-    """Write the policy automaton; a warning if Graphviz could not render the SVG."""
+                 programs: set[str], title: str, start: str, goal_index: int | None = None) -> str | None:
+    """Write the policy automaton; a warning if Graphviz could not render the SVG.
+
+    The start state is double-ringed, goal states (the goal predicate 1) are double circles, states
+    the policy has no action for are grey."""
     import graphviz
 
     nexts: dict[tuple[str, str], Counter[str]] = {}
@@ -72,27 +76,25 @@ def policy_graph(svg: Path, dot: Path, greedy: Mapping[str, str], steps: Sequenc
     states = sorted(set(greedy) | {y for (x, a), c in nexts.items() if greedy.get(x) == a for y in c})
     for s in states:
         attrs = {"peripheries": "2"} if s == start else {}
+        if goal_index is not None and s[goal_index] == "1":
+            attrs["shape"] = "doublecircle"
         if s not in greedy:
-            attrs.update(shape="doublecircle" if s != start else "circle", style="filled",
-                         fillcolor="gray92")
+            attrs.update(style="filled", fillcolor="gray92")
         g.node(s, s, **attrs)
-    for x in sorted(greedy):
+    for k, x in enumerate(sorted(greedy)):
         a = greedy[x]
         outcomes = nexts.get((x, a), Counter())
         total = sum(outcomes.values())
         if a in programs:  # Fig. 1: the abstract-transition icon of a program run as one action
-            icon = f"{x}:{a}"
+            icon = f"program-{k}"  # no ':' in an edge's node id: DOT reads it as a port
             g.node(icon, f"<<B>{_html(a)}</B><BR/><FONT POINT-SIZE='8'>program: - | 0 | 1</FONT>>",
                    shape="box", style="rounded,filled", fillcolor="lightyellow", fontname="Helvetica")
             g.edge(x, icon, arrowhead="none", penwidth="2")
             for y, n in sorted(outcomes.items()):
                 g.edge(icon, y, label=f"{100 * n / total:.0f}%")
             continue
-        label = _html(a) if not outcomes else _html(a)
-        if not outcomes:
-            continue
-        for i, (y, n) in enumerate(sorted(outcomes.items())):
-            g.edge(x, y, label=(label + "\n" if i == 0 else "") + f"{100 * n / total:.0f}%")
+        for i, (y, n) in enumerate(sorted(outcomes.items())):  # the action named on its first edge
+            g.edge(x, y, label=(_html(a) + "\n" if i == 0 else "") + f"{100 * n / total:.0f}%")
     atomic_write_bytes(dot, g.source.encode())
     from dedsctl.errors import UserError
     from dedsctl.export.dot import render_bytes
