@@ -21,11 +21,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-from dedsctl.robots.dexter.session import DexterSession
-from dedsctl.robots.dexter.settings import load_settings
 
 from dedsctl.backends.episodes import Chooser, Stage
 from dedsctl.backends.programs import load_programs
+from dedsctl.robots.dexter.session import DexterSession
+from dedsctl.robots.dexter.settings import load_settings
 
 DEXTER = Path(__file__).resolve().parents[1] / "robots" / "dexter"
 STAGES = {1: "SaccadeTrack", 2: "ReachGrab", 3: "VisualInspect"}

@@ -8,12 +8,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from dedsctl.robots.dexter.session import DexterSession
-from dedsctl.robots.dexter.settings import load_settings
 from PIL import Image
 
 from dedsctl.backends.programs import load_programs
 from dedsctl.backends.pybullet._pb import pb
+from dedsctl.robots.dexter.session import DexterSession
+from dedsctl.robots.dexter.settings import load_settings
 
 ROOT = Path(__file__).resolve().parents[1]
 DEXTER = ROOT / "robots" / "dexter"

@@ -52,7 +52,7 @@ def test_episode_records_and_summary():
         (["--robot", "dexter", "--episodes", "1"], "--episodes needs --spec"),
         (
             ["--robot", "quadruped", "--spec", str(ROOT / "specs" / "quadruped.yaml"), "--episodes", "1"],
-            "no programs.yaml",
+            "names no programs",
         ),
     ],
 )
@@ -96,10 +96,9 @@ def test_simulate_runs_a_stage_end_to_end_with_the_spec_and_its_supervisor():
 
 def test_unengaged_track_reads_the_presentation_only_before_the_robot_acts():
     """XX1 is the experimenter's doing; a patch centred later by another law (cond) leaves track at X."""
+    from dedsctl.backends.programs import load_programs
     from dedsctl.robots.dexter.session import DexterSession
     from dedsctl.robots.dexter.settings import load_settings
-
-    from dedsctl.backends.programs import load_programs
 
     programs = load_programs(DEXTER / "programs.yaml")
     session = DexterSession(load_settings(DEXTER / "robot.yaml"), 3, programs)

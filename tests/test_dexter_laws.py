@@ -9,10 +9,9 @@ import pytest
 
 pytest.importorskip("pybullet", reason="the Dexter laws run in PyBullet")
 
+from dedsctl.backends.programs import load_programs  # noqa: E402
 from dedsctl.robots.dexter.session import DexterSession  # noqa: E402
 from dedsctl.robots.dexter.settings import load_settings  # noqa: E402
-
-from dedsctl.backends.programs import load_programs  # noqa: E402
 
 DEXTER = Path(__file__).resolve().parents[1] / "robots" / "dexter"
 SETTINGS = load_settings(DEXTER / "robot.yaml")

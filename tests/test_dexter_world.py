@@ -12,11 +12,10 @@ pytest.importorskip(
     "dedsctl.control.world", reason="the Dexter world implements the runtime contract (issue 8)"
 )
 
+from dedsctl.control.vision import StereoCamera  # noqa: E402
 from dedsctl.robots.dexter.experimenter import Experimenter, facing_rpy  # noqa: E402
 from dedsctl.robots.dexter.settings import load_settings  # noqa: E402
 from dedsctl.robots.dexter.world import DexterWorld  # noqa: E402
-
-from dedsctl.control.vision import StereoCamera  # noqa: E402
 
 DEXTER = Path(__file__).resolve().parents[1] / "robots" / "dexter"
 SETTINGS = load_settings(DEXTER / "robot.yaml")

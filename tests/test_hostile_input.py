@@ -287,3 +287,70 @@ def test_the_pybullet_banner_stays_out_of_stdout_and_stderr():
     assert r.returncode == 0, r.stderr
     assert r.stderr == ""
     assert [json.loads(ln)["summary"] for ln in r.stdout.splitlines()] == [True]
+
+
+# -- Dexter's robot.yaml: a robot of several models read by the shared schema -----------------
+DEXTER = ROOT / "robots" / "dexter"
+
+
+def dexter_copy(tmp_path: Path, old: str, new: str, mark: str | None = None) -> tuple[Path, str]:
+    """Dexter's description in tmp_path, its files referenced absolutely, ``old`` -> ``new`` once;
+    returns the file and ``file:line:col`` of ``mark`` (default ``new``), where the error must point."""
+    text = (DEXTER / "robot.yaml").read_text()
+    for rel in ("__init__.py", "head.urdf", "programs.yaml", "table.urdf", "window.urdf", "ball.urdf"):
+        text = text.replace(f": {rel}", f": {DEXTER / rel}")
+    assert text.count(old) == 1, old
+    text = text.replace(old, new)
+    mark = mark or new
+    assert text.count(mark) == 1, mark
+    at = text.index(mark)
+    line = text.count("\n", 0, at) + 1
+    col = at - (text.rfind("\n", 0, at) + 1) + 1
+    f = tmp_path / "robot.yaml"
+    f.write_text(text)
+    return f, f"{f}:{line}:{col}:"
+
+
+@pytest.mark.parametrize("old, new, mark, message", [
+    ("panda_finger_joint1,", "panda_fingr_joint1,", "panda_fingr_joint1",
+     "names joint 'panda_fingr_joint1' that model 'left_arm' (panda.urdf) lacks"),
+    ("hand: panda_grasptarget", "hand: panda_grasptargt", "panda_grasptargt",
+     "hand link 'panda_grasptargt' that model 'left_arm'"),
+    ("left_arm\n    joints: [panda_joint1", "left_armm\n    joints: [panda_joint1", "left_armm",
+     "names model 'left_armm' that models: lacks"),
+    ("ball.urdf, base", "bal.urdf, base", f"{DEXTER}/bal.urdf", "bal.urdf' not found"),
+    ("[0.0, -0.30, 0.45]", "[0.0, -0.30]", "base: [0.0, -0.30]", "models.right_arm.base: too few items"),
+    ("cond: {kind: cond}", "cond: {kind: kond}", "kond", "unknown kind 'kond'"),
+    ("tilt_offset: 0.08", "tilt_ofset: 0.08", None, "unknown key 'tilt_ofset' in settings.world"),
+    ("present: 0.3", "present: 1.3", "1.3", "less than or equal to 1"),
+    ("entities: [patch]", "entities: [patchh]", "patchh", "feature 'blue' names entity 'patchh'"),
+    ("saccade_gain: 6.0", "saccade_gian: 6.0", None, "unknown key 'saccade_gian' in settings.law_settings"),
+    ("f_ref: 5.0", "f_ref: five", "five", "settings.law_settings.f_ref"),
+    ("control_every: 4 ", "control_every: 0 ", "0            # physics steps", "physics.control_every"),
+])
+def test_dexter_description_errors_are_positioned(tmp_path, old, new, mark, message):
+    from dedsctl.errors import UserError
+    from dedsctl.robots.dexter.settings import load_settings
+
+    f, where = dexter_copy(tmp_path, old, new, mark)
+    with pytest.raises(UserError) as err:
+        load_settings(f)
+    text = str(err.value)
+    assert message in text and "\n" not in text, text
+    assert text.startswith(where), (text, where)
+
+
+def test_dexter_missing_model_and_cli_line(tmp_path):
+    f, where = dexter_copy(tmp_path, "  window: {urdf:", "  windoww: {urdf:", "left_arm: {urdf")
+    spec = ROOT / "specs" / "dexter-stage1.yaml"
+    r = run("simulate", "--robot", f, "--spec", spec, "--episodes", "1")
+    line = one_line(r)
+    assert r.exit_code == 2 and "models lacks 'window'" in line, r.output
+    assert line.startswith(f"dedsctl: {where}") or line.startswith(where), (line, where)
+
+
+def test_dexter_execution_constant_is_the_packaged_description():
+    from dedsctl.robots.dexter.session import DEXTER_EXECUTION
+    from dedsctl.robots.dexter.settings import load_settings
+
+    assert load_settings(DEXTER / "robot.yaml").execution == DEXTER_EXECUTION

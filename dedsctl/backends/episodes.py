@@ -206,13 +206,13 @@ def simulate_episodes(
     """``dedsctl simulate --robot dexter --spec … --episodes N``: run and print (JSON lines or text)."""
     import json
 
-    from dedsctl.backends.robots import find_robot
+    from dedsctl.backends.robots import load_robot
     from dedsctl.spec import load_spec
 
-    robot_yaml = find_robot(robot)
-    programs = robot_yaml.parent / "programs.yaml"
-    if not programs.is_file():
-        raise UserError(f"robot '{robot}' has no programs.yaml: --episodes is for episodic robots (dexter)")
+    desc = load_robot(robot)
+    programs = desc.programs_path
+    if programs is None:
+        raise UserError(f"robot '{desc.name}' names no programs: --episodes is for episodic robots (dexter)")
     if spec is None:
         raise UserError("--episodes needs --spec (a stage of the robot, e.g. specs/dexter-stage1.yaml)")
     from dedsctl.synthesis import synthesize
@@ -220,7 +220,7 @@ def simulate_episodes(
     loaded = load_spec(spec)  # one loader for specs; four-valued predicates come with issue 13
     supervisor = synthesize(loaded)
     for rec in run_episodes(
-        robot_yaml, programs, Path(spec), policy, episodes, seed, spec=loaded, supervisor=supervisor
+        desc.path, programs, Path(spec), policy, episodes, seed, spec=loaded, supervisor=supervisor
     ):
         if as_json:
             echo(json.dumps(rec))

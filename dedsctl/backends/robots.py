@@ -20,90 +20,27 @@ import importlib
 import importlib.util
 import os
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Literal
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ValidationError
 
+from dedsctl.backends.robotfile import (  # noqa: F401 (the schema, re-exported)
+    ExecutionModel,
+    LawBinding,
+    ModelBinding,
+    PhysicsSettings,
+    ResourceBinding,
+    RobotFile,
+    resolve_model_path,
+)
 from dedsctl.backends.urdf import UrdfModel, load_urdf
 from dedsctl.errors import Position, UserError
 from dedsctl.fileio import file_sha256
 from dedsctl.packaged import robots_dir
 from dedsctl.spec.yamlpos import Located, load_yaml
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class ResourceBinding(_Strict):
-    """One spec resource on the model: motor variables (joints) and named links, or the base heading."""
-
-    joints: list[str] = Field(default_factory=list, description="URDF joints this resource actuates.")
-    links: dict[str, str] = Field(
-        default_factory=dict, description="role -> URDF link (e.g. foot: leg0_foot)."
-    )
-    body_orientation: Literal["yaw"] | None = Field(
-        default=None, description="The resource is the base heading."
-    )
-
-
-class LawBinding(_Strict):
-    """A spec law bound to a registered law kind (implemented in the robot's module)."""
-
-    kind: str
-
-
-class PhysicsSettings(_Strict):
-    """The simulated world (the PyBullet backend reads these)."""
-
-    time_step: float = Field(1.0 / 240.0, gt=0)
-    solver_iterations: int = Field(150, ge=1)
-    control_every: int = Field(2, ge=1, description="physics steps per control tick")
-    gravity: float = 9.81
-    friction: float = Field(1.0, ge=0, description="lateral friction of the ground and of the tracked links")
-    rolling_friction: float = Field(
-        0.0005, ge=0, description="of the tracked links (a planted foot must not roll)"
-    )
-    spinning_friction: float = Field(0.001, ge=0, description="of the tracked links (nor pivot)")
-    motor_force: float = Field(3.0, gt=0, description="N m, per joint")
-    position_gain: float = Field(0.3, gt=0)
-    velocity_gain: float = Field(1.0, ge=0)
-
-
-class ExecutionModel(_Strict):
-    """:class:`dedsctl.control.runtime.ExecutionSettings` as the description spells it."""
-
-    timeout: float = Field(2.5, gt=0)
-    settle: float = Field(0.15, gt=0)
-    observe_window: float = Field(0.1, gt=0)
-    conv_window: float = Field(0.12, gt=0)
-    conv_eps: float = Field(-1e-4, le=0)
-    conv_relative: bool = True
-    min_time: float = Field(0.15, ge=0)
-    reset_settle: float = Field(0.4, ge=0)
-    damping: float = Field(1e-3, ge=0)
-
-
-class RobotFile(_Strict):
-    """The schema of ``robot.yaml``."""
-
-    name: str = Field(pattern=r"^[A-Za-z0-9_.\-]+$")
-    description: str | None = None
-    urdf: str
-    base_link: str = "base_link"
-    module: str = Field(description="The robot's Python module (body and laws), relative to robot.yaml.")
-    spec: str | None = Field(default=None, description="The robot's default spec, relative to robot.yaml.")
-    gaits: str | None = Field(default=None, description="Hand-written gaits, relative to robot.yaml.")
-    resources: dict[str, ResourceBinding] = Field(min_length=1)
-    laws: dict[str, LawBinding] = Field(min_length=1)
-    physics: PhysicsSettings = Field(default_factory=PhysicsSettings)
-    execution: ExecutionModel = Field(default_factory=ExecutionModel)
-    settings: dict[str, Any] = Field(
-        default_factory=dict, description="Validated by the robot module's Body."
-    )
 
 
 @dataclass(frozen=True)
@@ -116,6 +53,7 @@ class RobotDescription:
     urdf: UrdfModel
     module: ModuleType
     settings: Any  # the module's Body.settings_model instance
+    models: dict[str, UrdfModel] = field(default_factory=dict)  # the further models, by name
 
     @property
     def resources(self) -> dict[str, ResourceBinding]:
@@ -139,6 +77,14 @@ class RobotDescription:
     @property
     def gaits_path(self) -> Path | None:
         return self.resolve(self.file.gaits) if self.file.gaits else None
+
+    @property
+    def programs_path(self) -> Path | None:
+        return self.resolve(self.file.programs) if self.file.programs else None
+
+    def model_path(self, name: str) -> Path:
+        """The file of model ``name`` (of ``models:``), pybullet_data paths resolved."""
+        return resolve_model_path(self.file.models[name].urdf, self.path.parent)
 
     def with_settings(self, **overrides: Any) -> RobotDescription:
         """The same robot with some of its ``settings:`` replaced (validated like the file)."""
@@ -200,14 +146,18 @@ def validate(model: type[BaseModel], data: Any, located: Located, prefix: tuple[
     try:
         return model.model_validate(data)
     except ValidationError as err:
-        e = min(err.errors(), key=lambda e: (e["type"] != "extra_forbidden", len(e["loc"])))
+        extra = ("extra_forbidden", "unexpected_keyword_argument")  # a model's, a dataclass's
+        e = min(err.errors(), key=lambda e: (e["type"] not in extra, len(e["loc"])))
         loc = (*prefix, *e["loc"])
         where = ".".join(str(p) for p in loc)
-        if e["type"] == "extra_forbidden":
+        if e["type"] in extra:
             msg = f"unknown key {loc[-1]!r}" + (f" in {'.'.join(map(str, loc[:-1]))}" if len(loc) > 1 else "")
             pos = located.position(loc)
         else:
-            msg = f"missing key {where!r}" if e["type"] == "missing" else f"{where}: {e['msg']}"
+            if e["type"] == "missing" and isinstance(loc[-1], int):  # a short tuple
+                msg = f"{'.'.join(str(p) for p in loc[:-1])}: too few items (item {loc[-1]} is missing)"
+            else:
+                msg = f"missing key {where!r}" if e["type"] == "missing" else f"{where}: {e['msg']}"
             value = (*loc, "__value__")
             pos = located.position(value if value in located.positions else loc)
         raise UserError(msg, pos) from None
@@ -259,13 +209,8 @@ def _checked(module: ModuleType, path: Path, pos: Position) -> ModuleType:
 
 
 def robot_module(robot_yaml: Path) -> ModuleType:
-    """The Python module a ``robot.yaml`` names in ``module:`` (imported once per file per process)."""
-    located = load_yaml(robot_yaml)
-    rel = located.data.get("module") if isinstance(located.data, dict) else None
-    if not isinstance(rel, str):
-        raise UserError("the robot description names no module", located.position(()))
-    name = str(located.data.get("name", robot_yaml.parent.name))
-    return _load_module(robot_yaml.parent / rel, name, located.position(("module",)))
+    """The Python module a robot description names in ``module:`` (imported once per file per process)."""
+    return load_robot(str(robot_yaml)).module
 
 
 _PARSED: dict[tuple[Path, int], RobotDescription] = {}
@@ -301,6 +246,12 @@ def _parse_robot(path: Path) -> RobotDescription:
     urdf = load_urdf(urdf_path)
     if f.base_link not in urdf.links:
         raise UserError(f"base_link '{f.base_link}' is not a link of {urdf_path.name}", at("base_link"))
+    models: dict[str, UrdfModel] = {}
+    for name, m in f.models.items():
+        model_path = resolve_model_path(m.urdf, path.parent)
+        if not model_path.is_file():
+            raise UserError(f"model '{name}': file '{m.urdf}' not found", at("models", name, "urdf"))
+        models[name] = load_urdf(model_path)
     for res, b in f.resources.items():
         if b.body_orientation is not None and (b.joints or b.links):
             raise UserError(
@@ -310,26 +261,34 @@ def _parse_robot(path: Path) -> RobotDescription:
             raise UserError(
                 f"resource '{res}' binds neither joints nor body_orientation", at("resources", res)
             )
+        if b.model is not None and b.model not in models:
+            known = ", ".join(models) or "none"
+            raise UserError(
+                f"resource '{res}' names model '{b.model}' that models: lacks (models: {known})",
+                at("resources", res, "model"),
+            )
+        own = models[b.model] if b.model is not None else urdf
+        own_name = own.path.name if b.model is None else f"model '{b.model}' ({own.path.name})"
         for i, j in enumerate(b.joints):
-            if j not in urdf.joints:
+            if j not in own.joints:
                 raise UserError(
-                    f"resource '{res}' names joint '{j}' that {urdf_path.name} lacks",
+                    f"resource '{res}' names joint '{j}' that {own_name} lacks",
                     at("resources", res, "joints", i),
                 )
         for role, link in b.links.items():
-            if link not in urdf.links:
+            if link not in own.links:
                 raise UserError(
-                    f"resource '{res}' names {role} link '{link}' that {urdf_path.name} lacks",
+                    f"resource '{res}' names {role} link '{link}' that {own_name} lacks",
                     at("resources", res, "links", role),
                 )
-    for key in ("spec", "gaits"):
+    for key in ("spec", "gaits", "programs"):
         rel = getattr(f, key)
         if rel is not None and not (path.parent / rel).is_file():
             raise UserError(f"{key} file '{rel}' not found", at(key))
     module = _load_module(path.parent / f.module, f.name, at("module"))
     body_cls = module.BODY
     settings = validate(body_cls.settings_model, f.settings, located, ("settings",))
-    desc = RobotDescription(f.name, path, f, urdf, module, settings)
+    desc = RobotDescription(f.name, path, f, urdf, module, settings, models)
     from dedsctl.control.law import law_class, law_kinds
 
     for law, b in f.laws.items():

@@ -14,48 +14,20 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import BaseModel
 
 from dedsctl.control.law import Body, Command
 from dedsctl.control.world import Configuration
 from dedsctl.errors import Position, UserError
 
-from .settings import DexterSettings
+from .settings import DexterSettings, DexterSettingsModel, LawSettings
 from .world import Blob, DexterState
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class LawSettings:
-    """The laws' gains, rates and tolerances (``robot.yaml`` ``law_settings``; docs/dexter.md)."""
-
-    saccade_gain: float = 6.0  # 1/s
-    head_rate: float = 2.0  # rad/s
-    saccade_tol: float = 0.03  # rad
-    saccade_grid: tuple[int, int] = (13, 9)  # pan × tilt cells of Pr(θ_head | u = u0)
-    track_gain: float = 10.0  # 1/s on the pixel error
-    track_rate: float = 900.0  # px/s
-    track_tol: float = 25.0  # px (640×480, 3.4°) from each image centre
-    reach_feature: str = "saturated"  # the Cartesian stream reach takes its target from
-    approach: float = 0.10  # m above the target the hand passes first
-    waypoint_tol: float = 0.02  # m
-    hand_speed: float = 0.25  # m/s
-    orient_gain: float = 3.0  # 1/s on the grasp-orientation error
-    reach_tol: float = 0.03  # m
-    workspace: tuple[float, float, float, float] = (0.0, 0.30, 0.783, 0.78)  # shoulder x, y, z; radius (m)
-    f_ref: float = 5.0  # N per fingertip
-    grab_gain: float = 18.0  # 1/s on the force error
-    force_rate: float = 120.0  # N/s
-    finger_stiffness: float = 1000.0  # N/m, the force Jacobian -K
-    grab_tol: float = 1.5  # N
-    contact_force: float = 0.2  # N for a fingertip to be in contact
-    near_floor: float = 0.40  # m along the gaze: where φ_cond stops improving
-    cond_speed: float = 0.15  # m/s
-    cond_tol: float = 0.05  # relative, over the floor
 
 
 def law_settings(raw: dict[str, Any], pos: Position) -> LawSettings:
@@ -117,11 +89,12 @@ def description_of(settings: DexterSettings) -> SimpleNamespace:
 class DexterBody(Body):
     """The humanoid: a fixed torso, a pan/tilt head and the left arm and hand as resources."""
 
+    settings_model: ClassVar[type[BaseModel]] = DexterSettingsModel  # settings: of robot.yaml
+
     def __init__(self, settings: DexterSettings) -> None:
         super().__init__(description_of(settings))
         self.settings = settings
-        raw = settings.raw.get("law_settings") or {}
-        self.law_settings = law_settings(raw, Position(str(settings.path)))
+        self.law_settings = law_settings(settings.raw.get("law_settings") or {}, Position(str(settings.path)))
         self.n_joints = len(self.joints)
         self.cols = {name: np.asarray(c, dtype=int) for name, c in self.columns.items()}
         self.finger_open = np.full(2, settings.finger_open)

@@ -19,6 +19,7 @@ from .experimenter import Experimenter
 from .settings import DexterSettings
 from .world import DexterWorld
 
+# the packaged robot.yaml's execution: (a test checks they agree); a session takes its robot.yaml's
 DEXTER_EXECUTION = ExecutionSettings(
     timeout=2.5,
     settle=0.2,
@@ -40,7 +41,7 @@ class DexterSession(EpisodicSession):
         stage: int,
         programs: Mapping[str, Program],
         gui: bool = False,
-        execution: ExecutionSettings = DEXTER_EXECUTION,
+        execution: ExecutionSettings | None = None,
     ) -> None:
         self.settings = settings
         super().__init__(
@@ -49,5 +50,5 @@ class DexterSession(EpisodicSession):
             Experimenter(settings.raw["experimenter"], stage),
             stage,
             programs,
-            execution,
+            execution or settings.execution,
         )

@@ -1,25 +1,28 @@
-"""Dexter's world settings, read once from ``robots/dexter/robot.yaml`` (``world``, ``camera``, ``features``).
+"""Dexter's settings, read once from ``robots/dexter/robot.yaml`` through the shared robot description.
 
 Everything the PyBullet world, the sensors and the laws of the humanoid need that is a number or a
-file lives in the robot description, not in code: the bodies and where they stand, the home
-postures, the camera pair, and what each visual feature responds to.  This module only turns that
-mapping into typed, validated settings; a bad value is a one-line user error.
+file lives in the robot description, not in code.  The shared schema (dedsctl/backends/robotfile.py)
+holds the models and where they stand, the resources on their joints and links, the law kinds, the
+physics and execution settings; Dexter's own ``settings:`` (home postures, the head's geometry, the
+camera pair, what each visual feature responds to, the experimenter, the laws' gains) are validated by
+:class:`DexterSettingsModel`.  This module turns both into typed settings; a bad value is a one-line
+user error at its ``file:line:col``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-import yaml
+from pydantic import BaseModel, ConfigDict, Field, with_config
 
+from dedsctl.backends.robotfile import PYBULLET_DATA, resolve_model_path  # noqa: F401 (re-exported)
+from dedsctl.control.runtime import ExecutionSettings
 from dedsctl.control.vision import Intrinsics, PanTiltHead
 from dedsctl.errors import Position, UserError
 from dedsctl.spec.yamlpos import load_yaml
-
-PYBULLET_DATA = "pybullet_data:"
 
 
 @dataclass(frozen=True)
@@ -32,11 +35,7 @@ class BodySpec:
     free: bool = False
 
     def resolve(self, here: Path) -> str:
-        if self.urdf.startswith(PYBULLET_DATA):
-            import pybullet_data
-
-            return str(Path(pybullet_data.getDataPath()) / self.urdf[len(PYBULLET_DATA) :])
-        return str((here / self.urdf).resolve())
+        return str(resolve_model_path(self.urdf, here))
 
 
 @dataclass(frozen=True)
@@ -81,94 +80,188 @@ class DexterSettings:
     pixel_noise: float
     motion_window: float
     features: dict[str, Feature]
-    raw: dict[str, Any] = field(default_factory=dict, repr=False)
+    raw: dict[str, Any] = field(default_factory=dict, repr=False)  # settings: as a mapping (dumped model)
+    solver_iterations: int = 100
+    execution: ExecutionSettings = field(default_factory=ExecutionSettings)
 
 
-def _floats(v: Any, n: int, what: str, pos: Position) -> tuple[float, ...]:
-    try:
-        out = tuple(float(x) for x in v)
-    except (TypeError, ValueError):
-        raise UserError(f"{what} must be a list of {n} numbers", pos) from None
-    if len(out) != n:
-        raise UserError(f"{what} must have {n} numbers, got {len(out)}", pos)
-    return out
+@with_config(ConfigDict(extra="forbid"))
+@dataclass(frozen=True)
+class LawSettings:
+    """The laws' gains, rates and tolerances (``robot.yaml`` ``law_settings``; docs/dexter.md)."""
+
+    saccade_gain: float = 6.0  # 1/s
+    head_rate: float = 2.0  # rad/s
+    saccade_tol: float = 0.03  # rad
+    saccade_grid: tuple[int, int] = (13, 9)  # pan × tilt cells of Pr(θ_head | u = u0)
+    track_gain: float = 10.0  # 1/s on the pixel error
+    track_rate: float = 900.0  # px/s
+    track_tol: float = 25.0  # px (640×480, 3.4°) from each image centre
+    reach_feature: str = "saturated"  # the Cartesian stream reach takes its target from
+    approach: float = 0.10  # m above the target the hand passes first
+    waypoint_tol: float = 0.02  # m
+    hand_speed: float = 0.25  # m/s
+    orient_gain: float = 3.0  # 1/s on the grasp-orientation error
+    reach_tol: float = 0.03  # m
+    workspace: tuple[float, float, float, float] = (0.0, 0.30, 0.783, 0.78)  # shoulder x, y, z; radius (m)
+    f_ref: float = 5.0  # N per fingertip
+    grab_gain: float = 18.0  # 1/s on the force error
+    force_rate: float = 120.0  # N/s
+    finger_stiffness: float = 1000.0  # N/m, the force Jacobian -K
+    grab_tol: float = 1.5  # N
+    contact_force: float = 0.2  # N for a fingertip to be in contact
+    near_floor: float = 0.40  # m along the gaze: where φ_cond stops improving
+    cond_speed: float = 0.15  # m/s
+    cond_tol: float = 0.05  # relative, over the floor
+
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+Range = tuple[float, float]
+Probability = Annotated[float, Field(ge=0.0, le=1.0)]
+
+
+class WorldModel(_Strict):
+    """Home postures, servos and the head's geometry (``settings.world``)."""
+
+    arm_home: tuple[float, float, float, float, float, float, float]
+    finger_open: float = Field(gt=0)
+    finger_position_gain: float = Field(gt=0)
+    head_home: tuple[float, float]
+    ball_rolling_friction: float = Field(ge=0)
+    neck: tuple[float, float, float]
+    tilt_offset: float
+    eyes: tuple[float, float]
+    baseline: float = Field(gt=0)
+
+
+class CameraModel(_Strict):
+    """The analytic camera pair and the rendered one (``settings.camera``)."""
+
+    width: int = Field(gt=0)
+    height: int = Field(gt=0)
+    fov_y_deg: float = Field(gt=0, lt=180)
+    render: tuple[int, int]
+    near: float = Field(gt=0)
+    far: float = Field(gt=0)
+    pixel_noise: float = Field(ge=0)
+    motion_window: float = Field(gt=0)
+
+
+class FeatureModel(_Strict):
+    entities: list[str] = Field(min_length=1)
+    min_area: float = Field(ge=0)
+    min_motion: float = Field(0.0, ge=0)
+    min_facing: float = Field(-1.0, ge=-1.0, le=1.0)
+
+
+class Stage1Model(_Strict):
+    present: Probability
+    direction: tuple[float, float]
+    spread: float = Field(ge=0)
+    distance: Range
+    amplitude: float = Field(ge=0)
+    frequency: float = Field(ge=0)
+
+
+class Stage2Model(_Strict):
+    graspable: Probability
+    handed: Probability
+    table: tuple[Range, Range]
+    hand: tuple[Range, Range, Range]
+
+
+class Stage3Model(_Strict):
+    close: Probability
+    close_distance: float = Field(gt=0)
+    table: tuple[Range, Range]
+
+
+class ExperimenterModel(_Strict):
+    """The scripted experimenter of §VI (``settings.experimenter``; experimenter.py)."""
+
+    park: tuple[float, float, float]
+    stage1: Stage1Model
+    stage2: Stage2Model
+    stage3: Stage3Model
+    release_force: float = Field(gt=0)
+
+
+class DexterSettingsModel(_Strict):
+    """``settings:`` of Dexter's robot.yaml (the Body's settings_model)."""
+
+    world: WorldModel
+    camera: CameraModel
+    features: dict[str, FeatureModel] = Field(min_length=1)
+    experimenter: ExperimenterModel
+    law_settings: LawSettings = Field(default_factory=LawSettings)
+
+
+ENTITIES = ("ball", "patch", "window")  # what sensors.py can see
+MODELS = ("left_arm", "right_arm", "ball", "table", "window")  # what world.py handles by name
 
 
 def load_settings(path: Path) -> DexterSettings:
-    """Parse Dexter's ``robot.yaml``; every missing or malformed entry is a UserError naming the file."""
-    pos = Position(str(path))
-    try:
-        data = load_yaml(path).data  # bounded, positioned errors
-    except (OSError, yaml.YAMLError) as err:
-        raise UserError(f"cannot read robot description: {err}", pos) from None
-    try:
-        w, cam, feats = data["world"], data["camera"], data["features"]
-        resources = {
-            str(name): Resource(
-                str(r.get("body", "robot")),
-                tuple(str(j) for j in r["joints"]),
-                {str(k): str(v) for k, v in (r.get("links") or {}).items()},
-            )
-            for name, r in data["resources"].items()
-        }
-        bodies = {
-            str(name): BodySpec(
-                str(b["urdf"]),
-                _floats(b["base"], 3, f"body {name} base", pos),
-                float(b.get("yaw", 0.0)),
-                bool(b.get("free", False)),
-            )
-            for name, b in w["bodies"].items()
-        }
-        intr = Intrinsics(int(cam["width"]), int(cam["height"]), float(np.deg2rad(cam["fov_y_deg"])))
-        eyes = _floats(w["eyes"], 2, "world.eyes", pos)
-        head = PanTiltHead(
-            _floats(w["neck"], 3, "world.neck", pos),
-            float(w["tilt_offset"]),
-            (eyes[0], eyes[1]),  # type: ignore[arg-type]
-            float(w["baseline"]),
-            intr,
-        )
-        features = {
-            str(name): Feature(
-                str(name),
-                tuple(str(e) for e in f["entities"]),
-                float(f["min_area"]),
-                float(f.get("min_motion", 0.0)),
-                float(f.get("min_facing", -1.0)),
-            )
-            for name, f in feats.items()
-        }
-        render = _floats(cam["render"], 2, "camera.render", pos)
-        settings = DexterSettings(
-            path=Path(path),
-            head_urdf=(Path(path).parent / str(data["urdf"])).resolve(),
-            resources=resources,
-            laws={str(k): str(v) for k, v in data["laws"].items()},
-            bodies=bodies,
-            time_step=float(w["time_step"]),
-            control_every=int(w["control_every"]),
-            arm_home=_floats(w["arm_home"], 7, "world.arm_home", pos),
-            finger_open=float(w["finger_open"]),
-            finger_position_gain=float(w["finger_position_gain"]),
-            head_home=_floats(w["head_home"], 2, "world.head_home", pos),  # type: ignore[arg-type]
-            friction=float(w["friction"]),
-            ball_rolling_friction=float(w["ball_rolling_friction"]),
-            head=head,
-            render=(int(render[0]), int(render[1])),
-            near=float(cam["near"]),
-            far=float(cam["far"]),
-            pixel_noise=float(cam["pixel_noise"]),
-            motion_window=float(cam["motion_window"]),
-            features=features,
-            raw=data,
-        )
-    except (KeyError, TypeError, AttributeError) as err:
-        raise UserError(f"robot description lacks or mistypes {err}", pos) from None
-    for name in ("left_arm", "right_arm", "ball", "table", "window"):
-        if name not in bodies:
-            raise UserError(f"world.bodies lacks '{name}'", pos)
-    for r in resources.values():
-        if r.body != "robot" and r.body not in bodies:
-            raise UserError(f"resource names unknown body '{r.body}'", pos)
-    return settings
+    """Dexter's ``robot.yaml`` through the shared robot description; a bad entry is a positioned UserError."""
+    from dedsctl.backends.robots import load_robot
+
+    desc = load_robot(str(path))
+    f, model = desc.file, desc.settings
+    located = load_yaml(desc.path)
+
+    def at(*key: str | int) -> Position:
+        value = (*key, "__value__")
+        return located.position(value if value in located.positions else key)
+
+    for name in MODELS:
+        if name not in f.models:
+            raise UserError(f"models lacks '{name}' (Dexter's world needs {', '.join(MODELS)})", at("models"))
+    for fname, feat in model.features.items():
+        for i, ent in enumerate(feat.entities):
+            if ent not in ENTITIES:
+                raise UserError(
+                    f"feature '{fname}' names entity '{ent}' (entities: {', '.join(ENTITIES)})",
+                    at("settings", "features", fname, "entities", i),
+                )
+    resources = {
+        name: Resource(r.model or "robot", tuple(r.joints), dict(r.links)) for name, r in f.resources.items()
+    }
+    bodies = {
+        name: BodySpec(m.urdf, tuple(m.base), m.yaw, m.free)  # type: ignore[arg-type]
+        for name, m in f.models.items()
+    }
+    w, cam = model.world, model.camera
+    intr = Intrinsics(cam.width, cam.height, float(np.deg2rad(cam.fov_y_deg)))
+    head = PanTiltHead(w.neck, w.tilt_offset, w.eyes, w.baseline, intr)
+    features = {
+        name: Feature(name, tuple(ft.entities), ft.min_area, ft.min_motion, ft.min_facing)
+        for name, ft in model.features.items()
+    }
+    return DexterSettings(
+        path=desc.path,
+        head_urdf=desc.urdf.path,
+        resources=resources,
+        laws={law: b.kind for law, b in f.laws.items()},
+        bodies=bodies,
+        time_step=f.physics.time_step,
+        control_every=f.physics.control_every,
+        arm_home=w.arm_home,
+        finger_open=w.finger_open,
+        finger_position_gain=w.finger_position_gain,
+        head_home=w.head_home,
+        friction=f.physics.friction,
+        ball_rolling_friction=w.ball_rolling_friction,
+        head=head,
+        render=cam.render,
+        near=cam.near,
+        far=cam.far,
+        pixel_noise=cam.pixel_noise,
+        motion_window=cam.motion_window,
+        features=features,
+        raw=model.model_dump(),
+        solver_iterations=f.physics.solver_iterations,
+        execution=ExecutionSettings(**f.execution.model_dump()),
+    )

@@ -61,7 +61,9 @@ class DexterWorld(Scene):
     """The humanoid's world in PyBullet (DIRECT unless ``gui``): the generic scene of several models."""
 
     def __init__(self, settings: DexterSettings, gui: bool = False) -> None:
-        super().__init__(settings.time_step, settings.control_every, gui=gui, solver_iterations=100)
+        super().__init__(
+            settings.time_step, settings.control_every, gui=gui, solver_iterations=settings.solver_iterations
+        )
         self.settings = settings
         self._trail: deque[tuple[float, Array]] = deque()  # the ball's recent positions (motion cue)
         self._build()

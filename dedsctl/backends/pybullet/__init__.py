@@ -27,6 +27,12 @@ def make_backend(
     some of the description's robot settings (e.g. ``{"retarget_footholds": True}``).
     """
     desc = load_robot(robot)
+    if desc.file.programs is not None or desc.file.models:
+        from dedsctl.errors import UserError
+
+        raise UserError(
+            f"robot '{desc.name}' is episodic: run it with --episodes N --spec STAGE"
+        )
     if settings:
         desc = desc.with_settings(**settings)
     if spec is None:
