@@ -147,3 +147,18 @@ def test_experimenter_presents_with_the_documented_probabilities(world):
         for _ in "ab"
     ]
     assert np.allclose(a[0], a[1])
+
+
+def test_the_shared_description_reads_a_robot_of_several_models():
+    """Dexter's robot.yaml through RobotFile: models with base poses, resources on their model's joints."""
+    from dedsctl.backends.robots import load_robot
+
+    desc = load_robot("dexter")
+    assert set(desc.file.models) == {"left_arm", "right_arm", "table", "window", "ball"}
+    assert desc.model_path("left_arm").parts[-2:] == ("franka_panda", "panda.urdf")  # from pybullet_data
+    assert desc.file.resources["left_hand"].model == "left_arm" and desc.file.resources["head"].model is None
+    assert all(j in desc.models["left_arm"].joints for j in desc.file.resources["left_arm"].joints)
+    assert desc.programs_path == DEXTER / "programs.yaml"
+    assert desc.module.BODY.__name__ == "DexterBody" and desc.fingerprint()["module_sha256"]
+    quad = load_robot("quadruped")
+    assert quad.file.models == {} and quad.file.programs is None  # one URDF, unchanged

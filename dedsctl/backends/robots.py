@@ -107,6 +107,10 @@ class RobotDescription:
         for key, p in files.items():
             out[key] = str(p)
             out[f"{key}_sha256" if key != "path" else "sha256"] = file_sha256(p)
+        if files["module"].name == "__init__.py":  # a package: every module of it counts
+            parts = sorted(files["module"].parent.glob("*.py"))
+            joined = "".join(f"{q.name}:{file_sha256(q)}\n" for q in parts)
+            out["module_sha256"] = hashlib.sha256(joined.encode()).hexdigest()
         return out
 
 
