@@ -105,3 +105,26 @@ def test_stage1_saccade_converges_and_track_needs_a_motion_cue():
         assert session.observe(state)["p_track"] == "1"
     finally:
         session.close()
+
+
+def test_without_a_cue_track_keeps_the_head_so_saccade_subject_to_track_is_track():
+    """Eq. 2 on the head: track's resource is θ_head, so an inferior saccade has no freedom, cue or none
+    (``track_holds_head``); with the setting off the cue-less track lets the saccade run (the old reading)."""
+    from dataclasses import replace
+
+    session = DexterSession(SETTINGS, 1, PROGRAMS)
+    try:
+        session.reset(first_seed(session, "absent"))
+        home = np.asarray(SETTINGS.head_home)
+        composite = "saccade(head)->head ◁ track(motion)->head"
+        assert session.body.law_settings.track_holds_head
+        session.execute(composite)
+        assert np.allclose(session.world.snapshot().q[:2], home, atol=0.01)
+        assert session.observe(PROGRAMS["SaccadeTrack"].state)["p_track"] == "-"
+        session.body.law_settings = replace(session.body.law_settings, track_holds_head=False)
+        session.execute(composite)
+        ref = session.body.memory.saccade_ref
+        assert np.linalg.norm(ref - home) > 0.05
+        assert np.allclose(session.world.snapshot().q[:2], ref, atol=session.body.law_settings.saccade_tol)
+    finally:
+        session.close()

@@ -1,12 +1,13 @@
 """Robot descriptions: finding ``--robot NAME``, parsing ``robot.yaml`` once, strictly.
 
-A robot description (``robots/<name>/robot.yaml``) names the model file (URDF), binds
-the spec's resources to it (joints, and named links such as a leg's ``foot``; or the
-body orientation), binds each spec law to a registered law *kind*, names the robot's
-own Python module (its :class:`~dedsctl.control.law.Body` and laws) and its default
-spec, and holds the physics, execution and robot settings.  Unknown keys, wrong types,
-joints or links the URDF lacks, a missing module or spec are one-line user errors with
-``file:line:col``.  Lookup order for a name:
+A robot description (``robots/<name>/robot.yaml``, schema in :mod:`dedsctl.backends.robotfile`)
+names the main model file (URDF) and any further models of the world (``models:``, with base
+poses), binds the spec's resources to a model's joints and named links (a leg's ``foot``, a
+hand; or the body orientation), binds each spec law to a registered law *kind*, names the
+robot's own Python module or package (its :class:`~dedsctl.control.law.Body` and laws), its
+default spec, gaits or programs, and holds the physics, execution and robot settings.  Unknown
+keys, wrong types, joints or links the named model lacks, a missing model, module or spec are
+one-line user errors with ``file:line:col``.  Lookup order for a name:
 
 1. a path to a ``robot.yaml`` file or to a directory holding one;
 2. each directory in ``DEDSCTL_ROBOT_PATH`` (os.pathsep separated), as ``<dir>/<name>/robot.yaml``;

@@ -109,17 +109,24 @@ class Track(DexterLaw):
     def blob(self, state: DexterState) -> Blob | None:
         return self.body.select_blob(state, self.binding.inputs[0])
 
+    def _no_cue(self) -> TaskTerm:
+        """No stimulus (p_track = −): with ``track_holds_head`` track keeps the head, its resource, where it
+        is (an inferior head law has no freedom, as when a cue is tracked); else it has no task at all."""
+        if self.body.law_settings.track_holds_head:
+            return TaskTerm(self.rows("head", np.eye(2)), np.zeros(2))
+        return TaskTerm(np.zeros((0, self.body.n_joints)), np.zeros(0))
+
     def jacobian(self, state: DexterState, command: DexterCommand) -> Array:  # type: ignore[override]
         blob = self.blob(state)
         if blob is None:
-            return np.zeros((0, self.body.n_joints))
+            return self._no_cue().jacobian
         x = state.stereo.triangulate(blob.u)
         return self.rows("head", state.stereo.joint_jacobian(x))
 
     def term(self, state: DexterState, command: DexterCommand, dt: float) -> TaskTerm:  # type: ignore[override]
         blob = self.blob(state)
-        if blob is None:  # no stimulus: no task (an inferior law keeps all its freedom)
-            return TaskTerm(np.zeros((0, self.body.n_joints)), np.zeros(0))
+        if blob is None:
+            return self._no_cue()
         s = self.body.law_settings
         err = state.stereo.u0 - blob.u
         step = s.track_gain * err * dt

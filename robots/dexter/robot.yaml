@@ -95,6 +95,7 @@ settings:
     track_gain: 10.0            # 1/s on the pixel error
     track_rate: 900.0           # px/s
     track_tol: 25.0             # px (640x480): the cyclopean point from the image centre
+    track_holds_head: true      # no cue: track keeps the head, so saccade <| track is track (docs/dexter.md)
     reach_feature: saturated    # the Cartesian stream reach takes its target from
     approach: 0.10              # m above the target the hand passes first
     waypoint_tol: 0.02          # m

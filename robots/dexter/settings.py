@@ -97,6 +97,7 @@ class LawSettings:
     track_gain: float = 10.0  # 1/s on the pixel error
     track_rate: float = 900.0  # px/s
     track_tol: float = 25.0  # px (640×480, 3.4°) from each image centre
+    track_holds_head: bool = True  # no cue: track keeps the head (saccade ◁ track is track; docs/dexter.md)
     reach_feature: str = "saturated"  # the Cartesian stream reach takes its target from
     approach: float = 0.10  # m above the target the hand passes first
     waypoint_tol: float = 0.02  # m
