@@ -174,8 +174,8 @@ def _families(sched: Schedule) -> list[Schedule]:
     return list(trees.values())
 
 
-def reach_marked(space: StateSets, domain: StateSet, z: StateSet, marked: StateSet, groups: Sequence[Group],
-                 guards: Mapping[Group, StateSet | None], pre: Mapping[Key, StateSet], sched: Schedule,
+def reach_marked(space: StateSets, domain: StateSet, z: StateSet, marked: StateSet,
+                 key_guard: Mapping[Key, StateSet | None], pre: Mapping[Key, StateSet], sched: Schedule,
                  posts: Mapping[Hashable, StateSet]) -> StateSet:
     """The least R ⊇ Z ∧ marked closed under "some enabled action may end in R", within Z.
 
@@ -185,7 +185,6 @@ def reach_marked(space: StateSets, domain: StateSet, z: StateSet, marked: StateS
     fixpoint in fewer sweeps), and the whole of R is the target, not the last frontier: the
     frontiers of a breadth-first search are ragged sets with far larger diagrams.
     """
-    key_guard = _key_guards(space, groups, guards)
     families = _families(sched)
     parents = {p for _, p in sched if p is not None}
     outcomes = _outcome_sets(domain, posts, (k[1] for k, _ in sched))
@@ -210,15 +209,23 @@ def reach_marked(space: StateSets, domain: StateSet, z: StateSet, marked: StateS
             return reach
 
 
-def unchanged_within(
-    space: StateSets, z: StateSet, pre: Mapping[Key, StateSet], last: Mapping[Key, StateSet]
-) -> bool:
-    """Whether every predecessor agrees with ``last`` on ``z``.
+def unchanged_within(space: StateSets, z: StateSet, pre: Mapping[Key, StateSet], last: Mapping[Key, StateSet],
+                     key_guard: Mapping[Key, StateSet | None]) -> bool:
+    """Whether every key's actions are enabled in the same states of ``z`` as with ``last``.
 
     Z is the last round's reachable set, so every step of that computation lay inside Z; if
-    no action's enabledness changed inside Z either, recomputing it would give Z again.
+    no action's enabledness changed inside Z either, recomputing it would give Z again.  The
+    reachability asks pre(Z) only where some group of the key may start (its guard), so a
+    predecessor that changed only where the guard is false changes nothing: comparing
+    pre ∧ guard ∧ Z, not pre ∧ Z, is what spares the recomputation when the last round only
+    removed states that guarded-off actions could reach.
     """
-    return all(space.equal(pre[k] & z, last[k] & z) for k in pre)
+    for k, p in pre.items():
+        gd = key_guard[k]
+        care = z if gd is None else z & gd
+        if not space.equal(p & care, last[k] & care):
+            return False
+    return True
 
 
 def supervisor_fixpoint(space: StateSets, groups: Sequence[Group], guard_sets: Mapping[str, StateSet],
@@ -227,6 +234,7 @@ def supervisor_fixpoint(space: StateSets, groups: Sequence[Group], guard_sets: M
     """The greatest safe (and, with ``marked``, nonblocking) Z, round by round."""
     posts = dict(posts or {})
     guards = {g: guard_of(space, guard_sets, g) for g in groups}
+    key_guard = _key_guards(space, groups, guards)
     minimal = minimal_groups(groups)
     full = schedule(map(key_of, groups))
     sched = full if marked is not None else schedule(map(key_of, minimal))
@@ -244,12 +252,12 @@ def supervisor_fixpoint(space: StateSets, groups: Sequence[Group], guard_sets: M
             marked is not None
             and space.equal(new, z)
             and last is not None
-            and unchanged_within(space, z, pre, last)
+            and unchanged_within(space, z, pre, last, key_guard)
         ):
             return Fixpoint(z, pre, removed, rounds)  # the reachability would repeat itself step for step
         if marked is not None:
             last = pre
-            reach = reach_marked(space, domain, new, marked, groups, guards, pre, full, posts)
+            reach = reach_marked(space, domain, new, marked, key_guard, pre, full, posts)
             if not space.equal(reach, new):
                 removed.append(Removal(rounds, "cannot-reach-marked", new & ~reach))
             new = reach
