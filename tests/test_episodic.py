@@ -251,3 +251,35 @@ def test_the_cap_ends_an_episode_and_bootstraps():
 def test_settings_are_checked(kw):
     with pytest.raises(UserError):
         EpisodicSettings(**kw)
+
+
+class Unsafe(OnlyA):
+    """A supervisor that excludes X- (as a safety constraint would) and enables everything elsewhere."""
+
+    def enabled(self, code):
+        return [] if code == "X-" else self.real.enabled(code)
+
+    def is_admissible(self, code):
+        return code != "X-"
+
+
+def test_a_next_state_outside_the_supervisor_is_a_counted_violation_that_ends_the_episode():
+    stage = toy_stage()
+    stage = LearningStage(
+        1,
+        "Toy",
+        stage.spec,
+        stage.spec_path,
+        stage.predicates,
+        stage.actions,
+        stage.goal,
+        Unsafe(stage.supervisor),
+        stage.feedback,
+    )
+    res = train(ChainWorld(), stage, EpisodicSettings(episodes=25), seed=2)
+    for ep in res.episodes:
+        bad = [s for s in ep.steps if s["next"] == "X-"]
+        assert ep.safety_violations == len(bad) == sum(s["safety_violation"] for s in ep.steps)
+        if bad:  # b first: X-, where nothing is enabled: the episode ends there, unrewarded
+            assert ep.steps[-1]["next"] == "X-" and not ep.rewarded
+    assert 0 < sum(e.safety_violations for e in res.episodes) < 25
