@@ -30,6 +30,34 @@ from dedsctl.learning.programfile import resolve_program_arg, write_program  # n
 DEXTER = ROOT / "robots" / "dexter"
 
 
+def evaluate(session: DexterSession, stage, result, n: int, cap: int) -> None:
+    """The frozen greedy policy (as program.json would run it) on ``n`` achievable fresh episodes (seeds
+    10_000 + k, disjoint from training's): successes and mean actions."""
+    import tempfile
+
+    from dedsctl.learning.programfile import read_program
+
+    with tempfile.TemporaryDirectory() as tmp:
+        prog = read_program(write_program(Path(tmp) / "program.json", stage, result))
+    wins, actions, k = 0, [], 0
+    while len(actions) < n:
+        seed, k = 10_000 + k, k + 1
+        if not session.reset(seed).achievable:
+            continue
+        state, steps = session.observe(stage.predicates), 0
+        while steps < cap and state[stage.goal] != "1":
+            choice = prog.choose(state)
+            if choice is None:
+                break
+            session.execute(choice)
+            steps += 1
+            state = session.observe(stage.predicates)
+        wins += state[stage.goal] == "1"
+        actions.append(steps)
+        print(f"  eval seed {seed}: success {state[stage.goal] == '1'} in {steps} actions", flush=True)
+    print(f"greedy evaluation: {wins}/{n} achievable episodes succeeded, mean {sum(actions) / n:.2f} actions")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--stage", type=int, choices=(1, 2, 3), required=True)
@@ -41,6 +69,9 @@ def main() -> None:
     ap.add_argument("--program", action="append", default=[], help="NAME=RUN: a learned program replaces one")
     ap.add_argument("--out", help="write the learned program.json here")
     ap.add_argument("--verbose", action="store_true", help="every step of every episode")
+    ap.add_argument(
+        "--eval", type=int, default=0, help="then run the frozen greedy policy on N achievable episodes"
+    )
     args = ap.parse_args()
 
     programs = load_programs(DEXTER / "programs.yaml")
@@ -73,9 +104,11 @@ def main() -> None:
     t0 = time.perf_counter()
     try:
         result = train(session, stage, settings, args.seed, on_episode=show)
+        wall = time.perf_counter() - t0
+        if args.eval:
+            evaluate(session, stage, result, args.eval, args.cap)
     finally:
         session.close()
-    wall = time.perf_counter() - t0
     eps = result.episodes
     ach = [e for e in eps if e.achievable]
     print(f"stage {stage.number} ({stage.name}), {len(eps)} episodes, seed {args.seed}: wall {wall:.1f} s")

@@ -114,6 +114,10 @@ def test_hostile_files(tmp_path, stage1):
     assert "NaN is not a JSON number" in hostile(tmp_path, text=text)
     assert "malformed JSON" in hostile(tmp_path, text='{"name": ')
     assert "a JSON object" in hostile(tmp_path, text="[1, 2]")
+    dup = json.dumps(good(tmp_path, stage1)).replace(
+        '"policy": {', '"policy": {"XX": "track(motion)->head", '
+    )
+    assert "appears twice" in hostile(tmp_path, text=dup)
     assert "nested too deeply" in hostile(tmp_path, text="[" * 100_000 + "]" * 100_000)
     assert "larger than the limit" in hostile(tmp_path, text=" " * 1_000_001)
     p = tmp_path / "latin.json"

@@ -244,8 +244,16 @@ def _parse_json(text: str, file: str) -> Any:
     def no_constant(name: str) -> Any:
         raise ValueError(f"{name} is not a JSON number")
 
+    def no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in pairs:
+            if k in out:
+                raise ValueError(f"key {k!r} appears twice in one object"[:120])
+            out[k] = v
+        return out
+
     try:
-        return json.loads(text, parse_constant=no_constant)
+        return json.loads(text, parse_constant=no_constant, object_pairs_hook=no_duplicates)
     except json.JSONDecodeError as err:
         raise UserError(f"malformed JSON: {err.msg}", Position(file, err.lineno, err.colno)) from None
     except RecursionError:
