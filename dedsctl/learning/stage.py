@@ -212,7 +212,8 @@ def run_stage(cfg: StageConfig, progress: Callable[[str], None] = lambda s: None
             "spec_sha256": _sha(cfg.spec), "stage": prep.stage.number, "program": prep.stage.program.name,
             "seed": cfg.seed, "learning": dataclasses.asdict(settings), "eval_episodes": cfg.eval_episodes,
             "programs": {n: {"path": p, "sha256": _sha(p)} for n, p in prep.learned.items()},
-            "programs_yaml": str(prep.programs_path), "figures": cfg.figures, "versions": rundir.versions(),
+            "programs_yaml": str(prep.programs_path), "figures": cfg.figures,
+            "options": dataclasses.asdict(cfg), "versions": rundir.versions(),
         }
         rundir.atomic_write_json(out / rundir.CONFIG, config)
         session = open_session(prep.robot_yaml, prep.stage.number, prep.programs)
