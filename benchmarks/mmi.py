@@ -20,12 +20,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from dedsctl.robots.dexter.session import DexterSession  # noqa: E402
-from dedsctl.robots.dexter.settings import load_settings  # noqa: E402
-
 from dedsctl.backends.programs import load_programs  # noqa: E402
 from dedsctl.learning.episodic import EpisodeRecord, EpisodicSettings, load_stage, train  # noqa: E402
 from dedsctl.learning.programfile import resolve_program_arg, write_program  # noqa: E402
+from dedsctl.robots.dexter.session import DexterSession  # noqa: E402
+from dedsctl.robots.dexter.settings import load_settings  # noqa: E402
 
 DEXTER = ROOT / "robots" / "dexter"
 

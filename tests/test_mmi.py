@@ -249,37 +249,47 @@ def test_eq3_invariants(seq):
 
 
 def test_physics_track_on_the_waved_ball_pays_one():
-    """In PyBullet (stage 1, seed 0: the experimenter waves the ball): track ◁-composed with saccade
-    converges on the motion cue; the session measures the ball as the entity and eq. 3 pays 1 once."""
+    """In PyBullet (stage 1, seed 0: the experimenter waves the ball): a saccade (indirect: no event) brings
+    the cue into view, track converges on it; the session measures the ball as the entity and eq. 3 pays
+    1, then 0 for the same event again."""
     pytest.importorskip("pybullet", reason="the physics check runs Dexter in PyBullet")
     from pathlib import Path
 
-    from dedsctl.robots.dexter.session import DexterSession
-    from dedsctl.robots.dexter.settings import load_settings
-
     from dedsctl.backends.programs import load_programs
     from dedsctl.learning.episodic import load_stage
+    from dedsctl.robots.dexter.session import DexterSession
+    from dedsctl.robots.dexter.settings import load_settings
 
     dexter = Path(__file__).resolve().parents[1] / "robots" / "dexter"
     progs = load_programs(dexter / "programs.yaml")
     stage = load_stage(dexter.parents[1] / "specs" / "dexter-stage1.yaml", progs, dexter / "programs.yaml")
     session = DexterSession(load_settings(dexter / "robot.yaml"), 1, progs)
+    cat = Catalogs()
+    got = []
     try:
         assert session.reset(0).achievable
-        before = session.observe(stage.predicates)
-        result = session.execute("saccade(head)->head ◁ track(motion)->head")
-        after = session.observe(stage.predicates)
+        state = session.observe(stage.predicates)
+        for action in ("saccade(head)->head", "track(motion)->head"):
+            result = session.execute(action)
+            after = session.observe(stage.predicates)
+            got.append(
+                (
+                    stage.code(state),
+                    stage.code(after),
+                    result["controllers"][0]["entity"],
+                    pay_events(
+                        cat, control_events(state, after, result, stage.predicates, {}, stage.feedback)
+                    ),
+                )
+            )
+            before, state = state, after
     finally:
         session.close()
-    assert [c["bound"] for c in result["controllers"]] == ["track(motion)->head", "saccade(head)->head"]
-    assert result["controllers"][0]["entity"] == "ball" and result["controllers"][1]["entity"] is None
-    assert stage.code(before) == "XX" and after["p_track"] == "1"
-    cat = Catalogs()
-    got = pay_events(cat, control_events(before, after, result, stage.predicates, {}, stage.feedback))
-    assert [(p.event.configuration, p.event.entity, p.reward) for p in got] == [
+    (s0, s1, e0, p0), (_, s2, e1, p1) = got
+    assert (s0, s1, e0, p0) == ("XX", "1X", None, [])  # saccade converged: indirect, never paid
+    assert s2[1] == "1" and e1 == "ball"
+    assert [(p.event.configuration, p.event.entity, p.reward) for p in p1] == [
         ("track(motion)->head", "ball", 1.0)
     ]
-    assert (
-        pay_events(cat, control_events(before, after, result, stage.predicates, {}, stage.feedback))[0].reward
-        == 0
-    )
+    again = control_events(before, state, result, stage.predicates, {}, stage.feedback)
+    assert [p.reward for p in pay_events(cat, again)] == [0.0]
