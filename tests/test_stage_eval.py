@@ -146,6 +146,7 @@ def test_a_stage_run_writes_its_directory_and_metrics(stand_in, tmp_path):
     assert post["peak_error_deg"] < 10 and post["entropy_bits_after"] < post["entropy_bits_before"]
     config = json.loads((out / "config.json").read_text())
     assert config["seed"] == 2 and config["learning"]["episodes"] == 6 and config["spec_sha256"]
+    assert config["options"]["eval_episodes"] == 3 and config["options"]["spec"] == str(STAGE1)
     for f in ("program.json", "policy.dot", "episodes.png", "posture.png"):
         assert (out / f).is_file(), f
     assert (out / ".dedsctl-run").is_file()
