@@ -3,7 +3,8 @@
 Same contract as every engine (:mod:`dedsctl.synthesis.engine`).  Boolean operations and
 cube quantifiers run in C.  Counts never use CUDD's ``Cudd_CountMinterm``, a double that
 rounds beyond 2^53: :meth:`CuddStates.count` is a memoised traversal of the diagram with
-Python integers.  Over all M variables of the manager a node's model count is
+Python integers -- unless the count provably fits a double (:data:`EXACT_DOUBLE_VARIABLES`).
+Over all M variables of the manager a node's model count is
 ``(|low| + |high|) / 2`` whatever its level and whatever levels its children skip, and a
 complemented edge denotes ``2^M − |node|``; so counts do not depend on the variable order
 and survive dynamic reordering.  As in :mod:`~dedsctl.synthesis.bddset`, each variable has
@@ -24,6 +25,11 @@ from dedsctl.synthesis.diagram import DiagramStates
 # at 30; >35 off / 17 on at 40).
 REORDERING_DEFAULT = True
 _MEMO_LIMIT = 1 << 20  # counted nodes kept between counts (each pins its node)
+# Cudd_CountMinterm over k variables gives every node the value sum over its paths to `true` of
+# 2^(k - path length): integers below 2^k throughout, sums of them and 2^k minus them for
+# complemented edges.  A double holds every integer below 2^53 exactly, so for k <= 52 every
+# intermediate and the result are exact; beyond, the memoised traversal with Python integers.
+EXACT_DOUBLE_VARIABLES = 52
 
 
 class CuddStates(DiagramStates):
@@ -101,8 +107,14 @@ class CuddStates(DiagramStates):
             stack.pop()
         return known(u)  # type: ignore[return-value]
 
+    def _count_over(self, u, k: int) -> int:
+        """Models of ``u`` over ``k`` variables holding its support (C speed while a double is exact)."""
+        if k <= EXACT_DOUBLE_VARIABLES:
+            return int(self.bdd.count(u, k))
+        return self._models(u) >> (2 * self.n - k)
+
     def count(self, s) -> int:
-        return self._models(s) >> self.n  # the primed copies are free in s
+        return self._count_over(s, self.n)  # the primed copies are free in s
 
     def count_outcomes(self, enabled, outcomes, mask: int) -> int:
         """|{(x, y): x ∈ enabled, y ∈ outcomes agreeing with x outside ``mask``}|, exactly."""
@@ -110,7 +122,7 @@ class CuddStates(DiagramStates):
         if outcomes == self._true:
             return self.count(enabled) << len(axes)
         renamed = self.bdd.let({self._names[i]: self._primed[i] for i in axes}, outcomes)
-        return self._models(enabled & renamed) >> (self.n - len(axes))
+        return self._count_over(enabled & renamed, self.n + len(axes))
 
     def nodes(self, s) -> int:
         return s.dag_size
