@@ -99,3 +99,61 @@ def test_group_counts_equal_listing(quadruped, quadruped_path, depth):
         listed[e] = listed.get(e, 0) + 1
     assert {g.effect: g.count for g in groups} == listed
     assert sum(listed.values()) == basis.concurrent_count()
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=small_specs(max_predicates=5, four=True))
+def test_ending_a_round_on_unchanged_enabledness_gives_the_recomputed_fixpoint(data):
+    """The fixpoint stops when pre ∧ guard ∧ Z is unchanged; recomputing reachability anyway
+    (the shortcut switched off) must give the same supervisor, state for state and action for action."""
+    from dedsctl.synthesis import fixpoint
+
+    fast = _synth(data, "bitset")
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(fixpoint, "unchanged_within", lambda *args: False)
+        slow = _synth(data, "bitset")
+    if fast is None or slow is None:
+        assert fast is None and slow is None
+        return
+    assert set(fast.states) == set(slow.states)
+    assert fast.rounds <= slow.rounds
+    for x in fast.states:
+        assert fast.enabled_groups(x) == slow.enabled_groups(x)
+
+
+@pytest.mark.parametrize("n, seed", [(6, 8), (8, 1), (10, 12), (12, 6)])
+@pytest.mark.parametrize("engine", ["bitset", "cudd"])
+def test_dense_specs_where_only_guarded_off_predecessors_change_end_early_and_alike(n, seed, engine):
+    """Dense specs (benchmarks/dense.py) on which the last round changed pre(Z) only where the guard
+    is false: the round ends without recomputing reachability, and the supervisor is the recomputed one."""
+    import sys
+
+    from tests_paths import ROOT
+
+    from dedsctl.synthesis import fixpoint
+
+    if engine == "cudd":
+        pytest.importorskip("dd.cudd", reason="the cudd engine needs dd's CUDD binding")
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from dense import dense_spec
+
+    data = dense_spec(n, seed)
+    seen: list[tuple[bool, bool]] = []
+    check = fixpoint.unchanged_within
+
+    def spy(space, z, pre, last, key_guard):
+        unguarded = all(space.equal(pre[k] & z, last[k] & z) for k in pre)
+        seen.append((check(space, z, pre, last, key_guard), unguarded))
+        return seen[-1][0]
+
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(fixpoint, "unchanged_within", spy)
+        fast = _synth(data, engine)
+        m.setattr(fixpoint, "unchanged_within", lambda *args: False)
+        slow = _synth(data, engine)
+    assert (True, False) in seen  # the guard made the difference here
+    assert set(fast.states) == set(slow.states)
+    assert {k: fast.figures[k] for k in KEYS} == {k: slow.figures[k] for k in KEYS}
+    assert fast.groups == slow.groups
+    for g, h in zip(fast.groups, slow.groups, strict=True):
+        assert fast.space.members(fast.enabled_set(g)) == slow.space.members(slow.enabled_set(h))
