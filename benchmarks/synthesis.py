@@ -1,11 +1,13 @@
 """Synthesis on every engine side by side: time, BDD nodes and peak memory, walkers and dense specs.
 
 Run: ``python benchmarks/synthesis.py [--walkers 5,6,7] [--dense 20,30,40] [--seeds 1,2,3]
-[--engines bitset,bdd,cudd] [--reorder both] [--repeat 1] [--timeout 120] [--cli]``.
+[--engines bitset,bdd,cudd] [--reorder both] [--repeat 1] [--timeout 120] [--cli] [--table]``.
 
-One row per (spec, engine): figures, the in-process time of synthesis and all figures (best
-of ``--repeat``), the supervisor's BDD size, CUDD's peak live nodes, and the process's peak
-RSS -- each row in a fresh process, so that the peak is its own.  ``--cli`` adds the issue's
+One row per (spec, engine): figures, the in-process time of synthesis and all figures (wall:
+best of ``--repeat``; CPU: their median, the fair figure on a shared machine), the supervisor's
+BDD size, CUDD's peak live nodes, and the process's peak RSS -- each row in a fresh process, so
+that the peak is its own.  ``--table`` ends with the dense rows' CPU seconds as a seeds × sizes
+table per engine.  ``--cli`` adds the issue's
 measure: the wall time of ``dedsctl synthesize SPEC --json`` minus that of the same command on
 specs/quadruped.yaml (start-up), best of ``--repeat``.
 """
@@ -47,14 +49,16 @@ def _one(which: str, repeat: int, engine: str, reordering: bool | None) -> dict:
         if which == "quadruped"
         else spec_from_data(_spec_data(which))
     )
-    times, figures, sup = [], {}, None
+    times, cpu, figures, sup = [], [], {}, None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         sup = synthesize(spec, engine=engine, reordering=reordering)
         figures = dict(sup.figures)  # the counts are part of the job
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     figures.pop("seconds", None)
     figures["seconds"] = min(times)
+    figures["cpu_seconds"] = sorted(cpu)[len(cpu) // 2]  # the median: the machine may be shared
     figures["nodes"] = sup.space.nodes(sup.admissible) if figures["engine"] != "bitset" else 0
     stats = getattr(sup.space.inner if hasattr(sup.space, "inner") else sup.space, "statistics", None)
     figures["peak_nodes"] = stats()["peak_nodes"] if stats else 0
@@ -83,7 +87,7 @@ def _cli_wall(path: Path, repeat: int, engine: str) -> float:
 
 
 COLS = ["spec", "engine", "predicates", "admissible_states", "transitions", "groups", "rounds", "seconds",
-        "nodes", "peak_nodes", "peak_rss_mb"]
+        "cpu_seconds", "nodes", "peak_nodes", "peak_rss_mb"]
 
 
 def _print_row(row: dict) -> None:
@@ -99,6 +103,23 @@ def _print_row(row: dict) -> None:
     print(" ".join(cells), flush=True)
 
 
+def _note(table: dict, which: str, label: str, cell: str) -> None:
+    if which.startswith("dense:"):
+        _, n, seed = which.split(":")
+        table[(label, seed, n)] = cell
+
+
+def _print_table(table: dict) -> None:
+    """Dense specs' CPU seconds (median of --repeat) as one seeds x sizes table per engine."""
+    for label in dict.fromkeys(k[0] for k in table):
+        seeds = list(dict.fromkeys(k[1] for k in table if k[0] == label))
+        sizes = list(dict.fromkeys(k[2] for k in table if k[0] == label))
+        print(f"\nCPU seconds (synthesis and figures), {label}:")
+        print("  seed " + "".join(f"{'n=' + n:>9}" for n in sizes))
+        for seed in seeds:
+            print(f"  {seed:>4} " + "".join(f"{table.get((label, seed, n), ''):>9}" for n in sizes))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--walkers", default="5,6,7", help="leg counts ('' for none)")
@@ -110,6 +131,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds per row")
     ap.add_argument("--cli", action="store_true", help="also time `dedsctl synthesize --json` minus start-up")
+    ap.add_argument("--table", action="store_true", help="end with the dense CPU seconds as seeds x sizes")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     ap.add_argument("--engine", default="auto", help=argparse.SUPPRESS)
     ap.add_argument(
@@ -136,6 +158,7 @@ def main() -> None:
             variants.append((e, args.reorder if e == "cudd" else "default"))
     print(" ".join(f"{c:>12}" if i else f"{c:<14}" for i, c in enumerate(COLS)).replace(
         f"{'transitions':>12}", f"{'transitions':>22}"))
+    table: dict[tuple[str, str, str], str] = {}  # (engine, seed, size) -> CPU seconds or why not
     for which in specs:
         for engine, reo in variants:
             label = engine + ("+sift" if reo == "on" else "")
@@ -145,6 +168,7 @@ def main() -> None:
                 out = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=args.timeout)
             except subprocess.TimeoutExpired:
                 print(f"{which:<14} {label:>12} over the {args.timeout:.0f} s timeout", flush=True)
+                _note(table, which, label, f">{args.timeout:.0f}")
                 continue
             if out.returncode != 0:
                 msg = out.stderr.strip().splitlines()[-1] if out.stderr else out.returncode
@@ -153,6 +177,9 @@ def main() -> None:
             row = json.loads(out.stdout)
             row["engine"] = label
             _print_row(row)
+            _note(table, which, label, f"{row['cpu_seconds']:.2f}")
+    if args.table:
+        _print_table(table)
     if args.cli:
         from dense import write_dense
 

@@ -183,15 +183,23 @@ def reach_marked(space: StateSets, domain: StateSet, z: StateSet, marked: StateS
     relational product ∃F.(pre ∧ H) from the parent's H = ∃E'.(outcomes ∧ R), F = E minus E'.
     R grows after each family of keys sharing a root (chaotic iteration reaches the same least
     fixpoint in fewer sweeps), and the whole of R is the target, not the last frontier: the
-    frontiers of a breadth-first search are ragged sets with far larger diagrams.
+    frontiers of a breadth-first search are ragged sets with far larger diagrams.  A family whose
+    last look saw the R of now has nothing to add, so it is skipped; the fixpoint is reached when
+    every family has seen the current R (no extra sweep to confirm it).
     """
     families = _families(sched)
     parents = {p for _, p in sched if p is not None}
     outcomes = _outcome_sets(domain, posts, (k[1] for k, _ in sched))
     reach = z & marked
-    while True:
-        before = reach
-        for family in families:
+    version = 0  # how often R has grown (a count, not the old sets: those would stay alive)
+    seen = [-1] * len(families)
+    while families:
+        for i, family in enumerate(families):
+            if seen[i] == version:
+                if all(v == version for v in seen):
+                    return reach
+                continue
+            seen[i] = version
             h: dict[Key, StateSet] = {}
             terms = []
             for key, parent in family:
@@ -204,9 +212,10 @@ def reach_marked(space: StateSets, domain: StateSet, z: StateSet, marked: StateS
                     term = space.and_exists(pre[key], src, free)
                 gd = key_guard[key]
                 terms.append(term if gd is None else term & gd)
-            reach = reach | (disjunction(space, terms) & z)
-        if space.equal(before, reach):
-            return reach
+            grown = reach | (disjunction(space, terms) & z)
+            if not space.equal(grown, reach):
+                reach, version = grown, version + 1  # this family too looks again: at what it added
+    return reach
 
 
 def unchanged_within(space: StateSets, z: StateSet, pre: Mapping[Key, StateSet], last: Mapping[Key, StateSet],
