@@ -12,10 +12,10 @@ pytest.importorskip(
     "dedsctl.control.world", reason="the Dexter world implements the runtime contract (issue 8)"
 )
 
-from dedsctl.backends.pybullet.dexter.experimenter import Experimenter, facing_rpy  # noqa: E402
-from dedsctl.backends.pybullet.dexter.settings import load_settings  # noqa: E402
-from dedsctl.backends.pybullet.dexter.world import DexterWorld  # noqa: E402
 from dedsctl.control.vision import StereoCamera  # noqa: E402
+from dedsctl.robots.dexter.experimenter import Experimenter, facing_rpy  # noqa: E402
+from dedsctl.robots.dexter.settings import load_settings  # noqa: E402
+from dedsctl.robots.dexter.world import DexterWorld  # noqa: E402
 
 DEXTER = Path(__file__).resolve().parents[1] / "robots" / "dexter"
 SETTINGS = load_settings(DEXTER / "robot.yaml")
@@ -147,3 +147,18 @@ def test_experimenter_presents_with_the_documented_probabilities(world):
         for _ in "ab"
     ]
     assert np.allclose(a[0], a[1])
+
+
+def test_the_shared_description_reads_a_robot_of_several_models():
+    """Dexter's robot.yaml through RobotFile: models with base poses, resources on their model's joints."""
+    from dedsctl.backends.robots import load_robot
+
+    desc = load_robot("dexter")
+    assert set(desc.file.models) == {"left_arm", "right_arm", "table", "window", "ball"}
+    assert desc.model_path("left_arm").parts[-2:] == ("franka_panda", "panda.urdf")  # from pybullet_data
+    assert desc.file.resources["left_hand"].model == "left_arm" and desc.file.resources["head"].model is None
+    assert all(j in desc.models["left_arm"].joints for j in desc.file.resources["left_arm"].joints)
+    assert desc.programs_path == DEXTER / "programs.yaml"
+    assert desc.module.BODY.__name__ == "DexterBody" and desc.fingerprint()["module_sha256"]
+    quad = load_robot("quadruped")
+    assert quad.file.models == {} and quad.file.programs is None  # one URDF, unchanged
