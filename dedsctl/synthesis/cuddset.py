@@ -19,11 +19,14 @@ from dd import cudd
 
 from dedsctl.synthesis.diagram import DiagramStates
 
-# Dynamic reordering (group sifting) on by default: on the dense benchmark (benchmarks/synthesis.py,
-# seeds 1-3) it costs ~10 % at 30 predicates and halves the time at 40, where one seed's reachable
-# sets outgrow the order chosen for the constraints (CPU seconds, sum of 3 seeds: 1.06 off / 1.20 on
-# at 30; >35 off / 17 on at 40).
+# Dynamic reordering (group sifting) on by default: off, dense specs of 40 predicates take 2-3x as long
+# (seed 1: 12.9-14.3 CPU s off, 5.3-5.7 on), the reachable sets outgrowing the order chosen for the
+# constraints.  Each sifting lets a variable wander while the diagram stays within SIFT_MAX_GROWTH of
+# its size; CUDD's 1.2 let single siftings of ~200k live nodes cost 10-15 s (dense-40 seeds 11, 12,
+# 14: 15-30 CPU s in all), 1.05 keeps every sifting short at no loss on the easy seeds (seeds 11, 12,
+# 14: 8.5-10 CPU s; seed 1 5.3, seed 8 2.9).  Measured with benchmarks/synthesis.py on a shared machine.
 REORDERING_DEFAULT = True
+SIFT_MAX_GROWTH = 1.05
 _MEMO_LIMIT = 1 << 20  # counted nodes kept between counts (each pins its node)
 # Cudd_CountMinterm over k variables gives every node the value sum over its paths to `true` of
 # 2^(k - path length): integers below 2^k throughout, sums of them and 2^k minus them for
@@ -42,7 +45,7 @@ class CuddStates(DiagramStates):
         self._setup(predicates)
         self.bdd = cudd.BDD()
         self.reordering = REORDERING_DEFAULT if reordering is None else reordering
-        self.bdd.configure(reordering=False)
+        self.bdd.configure(reordering=False, max_growth=SIFT_MAX_GROWTH)
         self._names = [f"v{i}" for i in range(self.n)]
         self._primed = [f"w{i}" for i in range(self.n)]
         for i in order if order is not None else range(self.n):
