@@ -126,8 +126,8 @@ def main() -> None:
     ap.add_argument("--dense", default="20,30,40", help="dense spec sizes ('' for none)")
     ap.add_argument("--seeds", default="1,2,3", help="seeds of the dense specs")
     ap.add_argument("--engines", default="bitset,bdd,cudd", help="comma-separated: bitset, bdd, cudd, auto")
-    ap.add_argument("--reorder", choices=["off", "on", "both"], default="off",
-                    help="CUDD's dynamic reordering for the cudd rows")
+    ap.add_argument("--reorder", choices=["default", "off", "on", "both"], default="default",
+                    help="CUDD's dynamic reordering for the cudd rows (default: the engine's default)")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds per row")
     ap.add_argument("--cli", action="store_true", help="also time `dedsctl synthesize --json` minus start-up")
@@ -161,7 +161,7 @@ def main() -> None:
     table: dict[tuple[str, str, str], str] = {}  # (engine, seed, size) -> CPU seconds or why not
     for which in specs:
         for engine, reo in variants:
-            label = engine + ("+sift" if reo == "on" else "")
+            label = engine + {"on": "+sift", "off": "-sift"}.get(reo, "")
             cmd = [sys.executable, __file__, "--one", which, "--repeat", str(args.repeat), "--engine", engine,
                    "--reordering", reo]
             try:

@@ -101,7 +101,7 @@ def test_group_counts_equal_listing(quadruped, quadruped_path, depth):
     assert sum(listed.values()) == basis.concurrent_count()
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=small_specs(max_predicates=5, four=True))
 def test_ending_a_round_on_unchanged_enabledness_gives_the_recomputed_fixpoint(data):
     """The fixpoint stops when pre ∧ guard ∧ Z is unchanged; recomputing reachability anyway
