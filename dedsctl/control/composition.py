@@ -47,7 +47,8 @@ def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol
     n = np.atleast_2d(terms[0].jacobian).shape[1]
     dtau = np.zeros(n)
     proj = np.eye(n)
-    for term in terms:
+    last = len(terms) - 1
+    for k, term in enumerate(terms):
         jac = np.atleast_2d(term.jacobian)
         if jac.shape[1] != n:
             raise ValueError(f"task Jacobian has {jac.shape[1]} columns, expected {n}")
@@ -56,6 +57,8 @@ def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol
             continue  # no freedom left for this term
         residual = np.asarray(term.dsigma, dtype=float) - jac @ dtau
         dtau = dtau + proj @ (damped_pinv(jn, lam) @ residual)
+        if k == last:
+            break  # no inferior term needs the nullspace that is left
         proj = proj - np.linalg.pinv(jn, rcond=1e-8) @ jn
         proj = 0.5 * (proj + proj.T)  # keep it a symmetric projector against round-off
     return dtau

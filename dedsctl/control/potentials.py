@@ -88,6 +88,19 @@ SINGULAR = -1e6
 """phi2 of a leg at a singularity or a joint limit: far below any reachable posture's log value."""
 
 
+def conditioning_values(q: Array, jac: Array, lower: Array, upper: Array, beta: float = 1.0) -> Array:
+    """:meth:`ConditioningPotential.leg_value` of many legs at once: rows of ``q`` (N, 3), ``jac`` (N, 3, 3).
+
+    The same operations element by element (the per-tick controllers evaluate a dozen
+    legs per control tick, and numpy's per-call overhead, not arithmetic, was the cost).
+    """
+    m = np.sqrt(np.maximum(np.linalg.det(jac @ np.swapaxes(jac, -1, -2)), 0.0))
+    r = np.prod(np.clip(4.0 * (q - lower) * (upper - q) / (upper - lower) ** 2, 0.0, 1.0), axis=-1)
+    bad = (m <= 0.0) | (r <= 0.0)
+    with np.errstate(divide="ignore"):
+        return np.where(bad, SINGULAR, np.log(np.where(bad, 1.0, m)) + beta * np.log(np.where(bad, 1.0, r)))
+
+
 class ConditioningPotential:
     """phi2: kinematic conditioning of a set of legs, to be *maximised*.
 

@@ -93,11 +93,28 @@ class Runtime:
     predicates: tuple[tuple[str, tuple[str, ...]], ...]  # the spec's predicates as (law, inputs)
     settings: ExecutionSettings = field(default_factory=ExecutionSettings)
     is_unsafe: Callable[[str], bool] | None = None  # the spec's safety constraints on a state string
+    # indices of the predicates ``is_unsafe`` reads (None: all); the others are not evaluated
+    # during execution and read ``X`` in the string it gets
+    safety_inputs: tuple[int, ...] | None = None
     observers: list[TickObserver] = field(default_factory=list)
     command: Command | None = None
 
     def observe(self, state: WorldState) -> tuple[PredicateValue, ...]:
         return tuple(self.body.observe(self.predicates, state))
+
+    def observe_safety(self, state: WorldState) -> str:
+        """The state string ``is_unsafe`` judges: only the predicates it reads are evaluated.
+
+        A per-tick check; a predicate the safety constraints do not mention (the quadruped's
+        conditioning p5 is the costliest to evaluate) reads ``X``.
+        """
+        if self.safety_inputs is None:
+            return encode(self.observe(state))
+        values = [PredicateValue.UNKNOWN.value] * len(self.predicates)
+        used = [self.predicates[k] for k in self.safety_inputs]
+        for k, v in zip(self.safety_inputs, self.body.observe(used, state), strict=True):
+            values[k] = v.value
+        return "".join(values)
 
     def reset(self, rng: np.random.Generator) -> WorldState:
         """Put the robot in its initial configuration and let it settle (not counted as steps)."""
@@ -136,7 +153,7 @@ class Runtime:
             state = self._tick(cmd)
             steps += world.control_every
             t += dt
-            if self.is_unsafe is not None and self.is_unsafe(encode(self.observe(state))):
+            if self.is_unsafe is not None and self.is_unsafe(self.observe_safety(state)):
                 unsafe += 1
             min_height, max_tilt = min(min_height, float(state.com[2])), max(max_tilt, state.tilt)
             fell = fell or body.fell(state)
@@ -148,11 +165,12 @@ class Runtime:
         history: list[tuple[PredicateValue, ...]] = []
         n_settle = max(1, int(round(ex.settle / dt)))
         n_window = max(1, int(round(ex.observe_window / dt)))
-        for _ in range(n_settle):
+        for k in range(n_settle):
             body.regulate(state, cmd, ())
             state = self._tick(cmd)
             steps += world.control_every
-            history.append(self.observe(state))
+            if k >= n_settle - n_window:  # only the observation window is observed
+                history.append(self.observe(state))
             fell = fell or body.fell(state)
         return Execution(
             converged=converged,

@@ -36,9 +36,14 @@ from pydantic import BaseModel, ConfigDict, Field
 from dedsctl.control.controller import Controller, TaskTerm
 from dedsctl.control.geometry import triangle_margin
 from dedsctl.control.harmonic import HarmonicPath
-from dedsctl.control.kinematics import LegModel
+from dedsctl.control.kinematics import LegModel, LegSet
 from dedsctl.control.law import Binding, Body, Command, Law, register_law
-from dedsctl.control.potentials import ConditioningPotential, QuadraticPotential, SupportMomentPotential
+from dedsctl.control.potentials import (
+    ConditioningPotential,
+    QuadraticPotential,
+    SupportMomentPotential,
+    conditioning_values,
+)
 from dedsctl.control.predicates import PredicateValue
 from dedsctl.control.world import Configuration, WorldState
 
@@ -175,6 +180,8 @@ class QuadrupedBody(Body):
         self.phi2 = [
             ConditioningPotential(m.jacobian, m.lower, m.upper, beta=s.conditioning.beta) for m in self.legs
         ]
+        self.legset = LegSet(self.legs)  # all legs' kinematics in one numpy pass (per-tick code)
+        self._contacts: tuple[WorldState | None, list[bool]] = (None, [])
         self.ground_z = s.foot_radius - s.body_height  # the ground in the body frame when standing
         phys = description.file.physics
         self.tick = phys.time_step * phys.control_every
@@ -188,13 +195,17 @@ class QuadrupedBody(Body):
         deflections, so a planted foot of the unloaded pair reads zero force while resting
         0.1 mm above the floor.  A lifted foot is tens of millimetres up.
         """
+        if self._contacts[0] is state:  # every predicate asks, once per snapshot is enough
+            return self._contacts[1]
         s = self.s
-        return [
+        contact = [
             bool(
                 state.link_forces[f] >= s.contact_force or state.links[f][2] - s.foot_radius <= s.contact_gap
             )
             for f in self.feet
         ]
+        self._contacts = (state, contact)
+        return contact
 
     def planted(self, legs: Sequence[int], state: WorldState) -> bool:
         contact = self.in_contact(state)
@@ -208,12 +219,53 @@ class QuadrupedBody(Body):
         q, ok = self.legs[i].ik(p_body)
         return self.phi2[i].leg_value(q) if ok else self.s.conditioning.unreachable
 
+    def leg_values(self, legs: NDArray[np.intp], p_body: Array) -> Array:
+        """:meth:`leg_value` of leg ``legs[k]`` at ``p_body[k]`` for every k, in one pass (same numbers)."""
+        ls = self.legset
+        q, ok = ls.ik(legs, p_body)
+        beta = self.s.conditioning.beta
+        v = conditioning_values(q, ls.jacobian(legs, q), ls.lower[legs], ls.upper[legs], beta)
+        return np.where(ok, v, self.s.conditioning.unreachable)
+
+    def phi2_sums(
+        self, legs: Sequence[int], rel_w: Array, psis: Sequence[float], z: float | None = None
+    ) -> list[float]:
+        """Per body yaw in ``psis``: the sum over ``legs`` of phi2 with each foot at ``rel_w`` (world
+        offsets from the body, one row per leg) seen from the body turned to that yaw; ``z``
+        overrides the feet's body-frame height.  The legs are summed in order, as scalars."""
+        if not legs:
+            return [0.0 for _ in psis]
+        p_b = np.concatenate([rel_w @ rotz(psi) for psi in psis])  # rows: rot.T @ offset
+        if z is not None:
+            p_b[:, 2] = z
+        idx = np.tile(np.asarray(legs, dtype=np.intp), len(psis))
+        rows = self.leg_values(idx, p_b).reshape(len(psis), len(legs)).tolist()
+        out = []
+        for row in rows:
+            total = 0.0
+            for v in row:
+                total += v
+            out.append(total)
+        return out
+
     def foot_ref(self, i: int, cmd: Command) -> Array:
         return self.legs[i].fk(cmd.q_ref[self.slices[i]])
 
     def leg_jacobian(self, i: int, cmd: Command) -> Array:
         jac = np.zeros((3, len(self.joints)))
         jac[:, self.slices[i]] = self.legs[i].jacobian(cmd.q_ref[self.slices[i]])
+        return jac
+
+    def legs_q(self, q: Array) -> Array:
+        """The joint vector as one (hip yaw, hip pitch, knee) row per leg."""
+        return np.stack([q[sl] for sl in self.slices])
+
+    def feet_jacobian(self, cmd: Command) -> Array:
+        """Every foot's Jacobian rows (leg by leg) over all joints at the references."""
+        blocks = self.legset.jacobian(np.arange(len(self.legs)), self.legs_q(cmd.q_ref))
+        jac = np.zeros((3 * len(self.legs), len(self.joints)))
+        for i, sl in enumerate(self.slices):
+            jac[3 * i : 3 * i + 3, sl] = blocks[i]
         return jac
 
     # -- Body ------------------------------------------------------------------------------
@@ -443,10 +495,10 @@ class YawConditioning(Law):
         )
 
     def _feet(self, q: Array) -> Array:
-        return np.concatenate([m.fk(q[sl]) for m, sl in zip(self.b.legs, self.b.slices, strict=True)])
+        return self.b.legset.fk(np.arange(len(self.b.legs)), self.b.legs_q(q)).ravel()
 
     def jacobian(self, state: WorldState, command: Command) -> Array:
-        return np.vstack([self.b.leg_jacobian(i, command) for i in range(len(self.b.legs))])
+        return self.b.feet_jacobian(command)
 
     def activate(self, state: WorldState, command: Command) -> None:
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
@@ -459,13 +511,19 @@ class YawConditioning(Law):
 
     def value_at(self, psi: float, cmd: QuadrupedCommand) -> float:
         """phi2 with the body reference rotated to ``psi`` and the planted feet at their anchors."""
-        rot = rotz(psi)
-        return sum(self.b.leg_value(i, rot.T @ (self.anchors_w[i] - cmd.body_pos)) for i in self.planted(cmd))
+        return self.values_at([psi], cmd)[0]
+
+    def values_at(self, psis: Sequence[float], cmd: QuadrupedCommand) -> list[float]:
+        """:meth:`value_at` for several yaws in one pass."""
+        legs = self.planted(cmd)
+        rel = np.array([self.anchors_w[i] - cmd.body_pos for i in legs]).reshape(len(legs), 3)
+        return self.b.phi2_sums(legs, rel, psis)
 
     def term(self, state: WorldState, command: Command, dt: float) -> TaskTerm:
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
         d = self.c.delta
-        g = (self.value_at(cmd.yaw_ref + d, cmd) - self.value_at(cmd.yaw_ref - d, cmd)) / (2 * d)
+        up, down = self.values_at([cmd.yaw_ref + d, cmd.yaw_ref - d], cmd)
+        g = (up - down) / (2 * d)
         cmd.yaw_ref += float(np.clip(self.c.gain * g * dt, -self.c.rate * dt, self.c.rate * dt))
         pos, rot = cmd.body_ref()
         self._goal = np.concatenate(
@@ -488,19 +546,11 @@ class YawConditioning(Law):
         legs = b.legs_of(inputs)
         if not b.planted(legs, state):
             return _ZERO
-        pos, yaw = state.base_pos, state.yaw
-
-        def phi2(offset: float) -> float:
-            rot = rotz(yaw + offset)
-            total = 0.0
-            for i in legs:
-                p_b = rot.T @ (state.links[b.feet[i]] - pos)
-                p_b[2] = b.ground_z  # the body held level at the nominal height
-                total += b.leg_value(i, p_b)
-            return total
-
-        tol = b.s.conditioning.tol
-        return _ONE if phi2(0.0) >= max(phi2(tol), phi2(-tol)) else _ZERO
+        yaw, tol = state.yaw, b.s.conditioning.tol
+        rel = state.links[[b.feet[i] for i in legs]] - state.base_pos
+        # the body held level at the nominal height, turned by 0 and +-tol
+        here, up, down = b.phi2_sums(legs, rel, [yaw + 0.0, yaw + tol, yaw + -tol], z=b.ground_z)
+        return _ONE if here >= max(up, down) else _ZERO
 
 
 BODY = QuadrupedBody

@@ -50,12 +50,14 @@ class PyBulletBackend:
             valuation = dict(zip(names, state, strict=True))  # X, -, 0, 1 as the spec reads them
             return not all(e.holds(valuation) for e in safety)
 
+        read = frozenset().union(*(e.names() for e in safety))
         self.runtime = Runtime(
             self.world,
             self.body,
             tuple(self.bindings.values()),
             self.execution,
             is_unsafe if safety else None,
+            safety_inputs=tuple(k for k, n in enumerate(names) if n in read),
         )
         self.seed = seed
         self.sim_steps_total = 0
