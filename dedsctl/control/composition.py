@@ -45,23 +45,28 @@ def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol
     if not terms:
         raise ValueError("no task terms to compose")
     n = np.atleast_2d(terms[0].jacobian).shape[1]
-    dtau = np.zeros(n)
-    proj = np.eye(n)
+    dtau: Array | None = None  # None: zero, and proj None: the identity -- products with them skipped
+    proj: Array | None = None
     last = len(terms) - 1
     for k, term in enumerate(terms):
         jac = np.atleast_2d(term.jacobian)
         if jac.shape[1] != n:
             raise ValueError(f"task Jacobian has {jac.shape[1]} columns, expected {n}")
-        jn = jac @ proj
+        jn = jac if proj is None else jac @ proj
         if np.max(np.abs(jn), initial=0.0) < null_tol:
             continue  # no freedom left for this term
-        residual = np.asarray(term.dsigma, dtype=float) - jac @ dtau
-        dtau = dtau + proj @ (damped_pinv(jn, lam) @ residual)
+        residual = np.asarray(term.dsigma, dtype=float)
+        if dtau is not None:
+            residual = residual - jac @ dtau
+        step = damped_pinv(jn, lam) @ residual
+        if proj is not None:
+            step = proj @ step
+        dtau = step if dtau is None else dtau + step
         if k == last:
             break  # no inferior term needs the nullspace that is left
-        proj = proj - np.linalg.pinv(jn, rcond=1e-8) @ jn
+        proj = (np.eye(n) if proj is None else proj) - np.linalg.pinv(jn, rcond=1e-8) @ jn
         proj = 0.5 * (proj + proj.T)  # keep it a symmetric projector against round-off
-    return dtau
+    return np.zeros(n) if dtau is None else dtau
 
 
 def subordinate_freedom(jacobians: Sequence[Array], null_tol: float = 1e-9) -> list[bool]:

@@ -181,6 +181,7 @@ class QuadrupedBody(Body):
             ConditioningPotential(m.jacobian, m.lower, m.upper, beta=s.conditioning.beta) for m in self.legs
         ]
         self.legset = LegSet(self.legs)  # all legs' kinematics in one numpy pass (per-tick code)
+        self.all_legs = tuple(range(len(self.legs)))
         self._contacts: tuple[WorldState | None, list[bool]] = (None, [])
         self.ground_z = s.foot_radius - s.body_height  # the ground in the body frame when standing
         phys = description.file.physics
@@ -219,12 +220,11 @@ class QuadrupedBody(Body):
         q, ok = self.legs[i].ik(p_body)
         return self.phi2[i].leg_value(q) if ok else self.s.conditioning.unreachable
 
-    def leg_values(self, legs: NDArray[np.intp], p_body: Array) -> Array:
+    def leg_values(self, legs: tuple[int, ...], p_body: Array) -> Array:
         """:meth:`leg_value` of leg ``legs[k]`` at ``p_body[k]`` for every k, in one pass (same numbers)."""
-        ls = self.legset
+        ls, g = self.legset, self.legset.rows(legs)
         q, ok = ls.ik(legs, p_body)
-        beta = self.s.conditioning.beta
-        v = conditioning_values(q, ls.jacobian(legs, q), ls.lower[legs], ls.upper[legs], beta)
+        v = conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
         return np.where(ok, v, self.s.conditioning.unreachable)
 
     def phi2_sums(
@@ -238,8 +238,7 @@ class QuadrupedBody(Body):
         p_b = np.concatenate([rel_w @ rotz(psi) for psi in psis])  # rows: rot.T @ offset
         if z is not None:
             p_b[:, 2] = z
-        idx = np.tile(np.asarray(legs, dtype=np.intp), len(psis))
-        rows = self.leg_values(idx, p_b).reshape(len(psis), len(legs)).tolist()
+        rows = self.leg_values(tuple(legs) * len(psis), p_b).reshape(len(psis), len(legs)).tolist()
         out = []
         for row in rows:
             total = 0.0
@@ -262,7 +261,7 @@ class QuadrupedBody(Body):
 
     def feet_jacobian(self, cmd: Command) -> Array:
         """Every foot's Jacobian rows (leg by leg) over all joints at the references."""
-        blocks = self.legset.jacobian(np.arange(len(self.legs)), self.legs_q(cmd.q_ref))
+        blocks = self.legset.jacobian(self.all_legs, self.legs_q(cmd.q_ref))
         jac = np.zeros((3 * len(self.legs), len(self.joints)))
         for i, sl in enumerate(self.slices):
             jac[3 * i : 3 * i + 3, sl] = blocks[i]
@@ -495,7 +494,7 @@ class YawConditioning(Law):
         )
 
     def _feet(self, q: Array) -> Array:
-        return self.b.legset.fk(np.arange(len(self.b.legs)), self.b.legs_q(q)).ravel()
+        return self.b.legset.fk(self.b.all_legs, self.b.legs_q(q)).ravel()
 
     def jacobian(self, state: WorldState, command: Command) -> Array:
         return self.b.feet_jacobian(command)
