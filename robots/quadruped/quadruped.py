@@ -227,6 +227,13 @@ class QuadrupedBody(Body):
         v = conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
         return np.where(ok, v, self.s.conditioning.unreachable)
 
+    def phi2_of(self, legs: tuple[int, ...], q: Array) -> Array:
+        """phi2 of leg ``legs[k]`` at joint angles ``q[k]`` for every k (no IK)."""
+        if not legs:
+            return np.zeros(0)
+        ls, g = self.legset, self.legset.rows(legs)
+        return conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
+
     def phi2_sums(
         self, legs: Sequence[int], rel_w: Array, psis: Sequence[float], z: float | None = None
     ) -> list[float]:
@@ -536,7 +543,8 @@ class YawConditioning(Law):
 
     def measured_potential(self, state: WorldState, command: Command) -> float:
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
-        return -float(sum(self.b.phi2[i].leg_value(state.q[self.b.slices[i]]) for i in self.planted(cmd)))
+        legs = tuple(self.planted(cmd))
+        return -float(sum(self.b.phi2_of(legs, self.b.legs_q(state.q)[list(legs)]).tolist()))
 
     @classmethod
     def observe(cls, body: Body, inputs: tuple[str, ...], state: WorldState) -> PredicateValue:
