@@ -248,15 +248,35 @@ def test_supervised_contact_only_actions_do_not_yaw(sup):
         be.close()
 
 
+def test_default_gait_turns_at_the_papers_rate_with_no_violation(sup):
+    """gait:turn-ccw with the default controllers: >= 0.33 rad per transition over 24, all safe.
+
+    The default contact controller re-evaluates its foothold while the body turns under it
+    (``retarget_footholds``) and conditioning is subject to the support guard.
+    """
+    g = load_gait("turn-ccw")
+    be = make_backend(seed=2)
+    try:
+        assert be.body.s.retarget_footholds
+        run = run_gait(be, sup, g, cycles=6)
+        assert run.stopped is None, run.stopped
+        assert run.cycle_actions == 24
+        assert run.rad_per_step >= 0.33, [round(r.yaw_change, 3) for r in run.results]
+        assert run.violations(sup) == 0
+        assert run.off_cycle(g) == 0  # the observed states follow the written cycle
+        assert all(r.diagnostics["max_tilt"] < 0.15 for r in run.results)
+    finally:
+        be.close()
+
+
 @pytest.mark.parametrize(
     ("gait", "sign", "retarget", "per_cycle"),
-    [("turn-ccw", 1.0, False, 0.9), ("turn-cw", -1.0, False, 0.9), ("turn-ccw", 1.0, True, 1.2)],
+    [("turn-cw", -1.0, True, 1.2), ("turn-ccw", 1.0, False, 0.9)],
 )
 def test_hand_written_gait_turns_cycle_after_cycle(sup, gait, sign, retarget, per_cycle):
     """The gait of robots/quadruped/gaits.yaml, two cycles: each turns by > per_cycle rad, all safe.
 
-    ``retarget``: the contact controller re-evaluates its foothold while the body turns under
-    it (``stance.retarget_footholds``; off by default).
+    ``retarget`` False: the foothold chosen once at lift-off (the former default) still turns.
     """
     g = load_gait(gait)
     be = make_backend(seed=0, settings={"retarget_footholds": retarget})
@@ -266,7 +286,7 @@ def test_hand_written_gait_turns_cycle_after_cycle(sup, gait, sign, retarget, pe
         assert len(run.cycle_yaws) == 2
         assert all(sign * y > per_cycle for y in run.cycle_yaws), run.cycle_yaws
         assert run.violations(sup) == 0
-        assert run.off_cycle(g) == 0  # the observed states follow the written cycle
+        assert run.off_cycle(g) == 0
         assert all(r.diagnostics["max_tilt"] < 0.15 for r in run.results)
     finally:
         be.close()

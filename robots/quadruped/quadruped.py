@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from itertools import combinations
 from typing import Any, ClassVar
 
 import numpy as np
@@ -73,6 +74,12 @@ class Conditioning(_Strict):
     unreachable: float = Field(
         -1e3, description="phi2 of a leg whose foot anchor is out of reach (a penalty)"
     )
+    guard_band: float = Field(
+        0.004, ge=0, description="m above stability_margin at which the support guard stops the turn"
+    )
+    guard_lookahead: float = Field(
+        0.1, ge=0, description="s: the guard extrapolates the support margin's fall this far ahead"
+    )
 
 
 class QuadrupedSettings(_Strict):
@@ -98,7 +105,7 @@ class QuadrupedSettings(_Strict):
     preload: float = Field(
         0.0005, ge=0, description="m the touched-down foot is held below its contact point"
     )
-    retarget_footholds: bool = Field(False, description="re-evaluate the phi1 minimiser while the body turns")
+    retarget_footholds: bool = Field(True, description="re-evaluate the phi1 minimiser while the body turns")
     stability_margin: float = Field(0.012, description="m, COM-to-edge distance for a tripod predicate")
     contact_force: float = Field(0.3, ge=0, description="N of normal force for a foot to count as in contact")
     contact_gap: float = Field(0.0015, ge=0, description="m: a foot this close to the ground is in contact")
@@ -199,6 +206,18 @@ class QuadrupedBody(Body):
     def planted(self, legs: Sequence[int], state: WorldState) -> bool:
         contact = self.in_contact(state)
         return all(contact[i] for i in legs) and not state.other_contact
+
+    def support_margin(self, legs: Sequence[int], state: WorldState) -> float:
+        """The COM projection's signed distance to the edges of the feet's triangle (m, > 0 inside)."""
+        return triangle_margin(state.com, [state.links[self.feet[i]] for i in legs])
+
+    def stable_tripods(self, legs: Sequence[int], state: WorldState) -> list[tuple[int, ...]]:
+        """The tripods of ``legs`` that are stable now: planted, COM inside by ``stability_margin``."""
+        return [
+            t
+            for t in combinations(sorted(legs), 3)
+            if self.planted(t, state) and self.support_margin(t, state) >= self.s.stability_margin
+        ]
 
     def legs_of(self, resources: Sequence[str]) -> list[int]:
         return [self.leg_of[r] for r in resources if r in self.leg_of]
@@ -422,8 +441,7 @@ class TripodContact(Law):
         legs = b.legs_of(inputs)
         if not b.planted(legs, state):
             return _ZERO
-        margin = triangle_margin(state.com, [state.links[b.feet[i]] for i in legs])
-        return _ONE if margin >= b.s.stability_margin else _ZERO
+        return _ONE if b.support_margin(legs, state) >= b.s.stability_margin else _ZERO
 
 
 @register_law("yaw_conditioning")
@@ -453,6 +471,33 @@ class YawConditioning(Law):
         pos, rot = cmd.body_ref()
         self.anchors_w = [pos + rot @ self.b.foot_ref(i, cmd) for i in range(len(self.b.legs))]
         self.dz0 = cmd.dz.copy()  # compliance offsets already contained in the anchors
+        # the support guard: every tripod of the planted legs that is stable now must stay so
+        # (conditioning changes no contact predicate in the DEDS model); a contact superior
+        # has activated first, so its swinging leg is already excluded
+        self.protected = self.b.stable_tripods(self.planted(cmd), state)
+        self.blocked = 0.0  # the yaw direction the guard has stopped (0: none yet)
+        self._margin: float | None = None
+        self._last_step = 0.0
+
+    def guard(self, state: WorldState, dt: float) -> None:
+        """Stop turning in the direction that is taking the last margin of a protected tripod.
+
+        A higher-priority constraint on the yaw step (Huber & Grupen's conditioning is
+        always subject to the stance): the smallest support margin of the protected
+        tripods, extrapolated ``guard_lookahead`` s ahead at its measured rate of fall, must
+        stay ``guard_band`` above ``stability_margin``; once it would not, the yaw reference
+        moves no further in the direction of its last step for the rest of the activation.
+        The references then stop, phi2 measured goes flat and the law converges -- with p5
+        still 0 if phi2 was not at its maximum, an outcome the DEDS model has.
+        """
+        if not self.protected:
+            return
+        m = min(self.b.support_margin(t, state) for t in self.protected)
+        rate = 0.0 if self._margin is None else min(0.0, (m - self._margin) / dt)
+        self._margin = m
+        limit = self.b.s.stability_margin + self.c.guard_band
+        if self.blocked == 0.0 and self._last_step != 0.0 and m + rate * self.c.guard_lookahead < limit:
+            self.blocked = math.copysign(1.0, self._last_step)
 
     def planted(self, cmd: QuadrupedCommand) -> list[int]:
         return [i for i in range(len(self.b.legs)) if i not in cmd.swinging]
@@ -466,7 +511,12 @@ class YawConditioning(Law):
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
         d = self.c.delta
         g = (self.value_at(cmd.yaw_ref + d, cmd) - self.value_at(cmd.yaw_ref - d, cmd)) / (2 * d)
-        cmd.yaw_ref += float(np.clip(self.c.gain * g * dt, -self.c.rate * dt, self.c.rate * dt))
+        self.guard(state, dt)
+        step = float(np.clip(self.c.gain * g * dt, -self.c.rate * dt, self.c.rate * dt))
+        if step * self.blocked > 0.0:
+            step = 0.0
+        cmd.yaw_ref += step
+        self._last_step = step
         pos, rot = cmd.body_ref()
         self._goal = np.concatenate(
             [

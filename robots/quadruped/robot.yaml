@@ -45,7 +45,7 @@ settings:
   swing_speed: 0.30             # m/s along the swing path
   press: 0.004                  # m below the ground the swing path ends, so the foot takes load
   preload: 0.0005               # m below its measured touch-down point the foot is then held
-  retarget_footholds: false     # re-evaluate the phi1 minimiser while the body turns (docs/robot.md)
+  retarget_footholds: true      # re-evaluate the phi1 minimiser while the body turns (docs/robot.md)
   stability_margin: 0.012       # m, COM-to-edge distance for a tripod predicate to hold
   contact_force: 0.3            # N: a foot carrying this is in contact ...
   contact_gap: 0.0015           # m: ... and so is one resting this close to the floor
@@ -63,3 +63,5 @@ settings:
     delta: 0.01                 # rad, finite-difference step of dphi2/dpsi
     beta: 1.0                   # weight of the joint-range factor in phi2
     unreachable: -1000.0        # phi2 of a leg whose anchor is out of reach (a penalty)
+    guard_band: 0.004           # m above stability_margin: the support guard stops the turn there ...
+    guard_lookahead: 0.1        # s ... extrapolating the margin's measured rate of fall this far
