@@ -189,6 +189,7 @@ class QuadrupedBody(Body):
         ]
         self.legset = LegSet(self.legs)  # all legs' kinematics in one numpy pass (per-tick code)
         self.all_legs = tuple(range(len(self.legs)))
+        self._foothold_grids: dict[int, tuple[Array, Array]] = {}
         self._contacts: tuple[WorldState | None, list[bool]] = (None, [])
         self.ground_z = s.foot_radius - s.body_height  # the ground in the body frame when standing
         phys = description.file.physics
@@ -275,6 +276,29 @@ class QuadrupedBody(Body):
 
     def foot_ref(self, i: int, cmd: Command) -> Array:
         return self.legs[i].fk(cmd.q_ref[self.slices[i]])
+
+    def feet_ref(self, cmd: Command) -> Array:
+        """Every foot at the references (one row per leg, the numbers of :meth:`foot_ref`)."""
+        return self.legset.fk(self.all_legs, self.legs_q(cmd.q_ref))
+
+    def foothold_candidates(self, i: int) -> tuple[Array, Array]:
+        """The body-frame grid (x, y) of leg i's foothold search: hip yaw within its limits less
+        ``foothold_yaw_margin`` by reach over ``foot_reach``; fixed by the settings, so built once."""
+        grid = self._foothold_grids.get(i)
+        if grid is None:
+            s, model = self.s, self.legs[i]
+            lo, hi = model.lower[0] + s.foothold_yaw_margin, model.upper[0] - s.foothold_yaw_margin
+            yaws, reach = np.meshgrid(
+                np.linspace(lo, hi, s.foothold_grid[0]),
+                np.linspace(*s.foot_reach, s.foothold_grid[1]),
+                indexing="ij",
+            )
+            grid = (
+                model.hip[0] + reach * np.cos(model.angle + yaws),
+                model.hip[1] + reach * np.sin(model.angle + yaws),
+            )
+            self._foothold_grids[i] = grid
+        return grid
 
     def leg_jacobian(self, i: int, cmd: Command) -> Array:
         jac = np.zeros((3, len(self.joints)))
@@ -400,21 +424,15 @@ class TripodContact(Law):
     def foothold(self, state: WorldState, cmd: QuadrupedCommand) -> Array:
         """The reachable foothold (body frame) minimising phi1; a dense local search."""
         b, s = self.b, self.b.s
-        model = b.legs[self.leg]
-        feet_b = [b.foot_ref(i, cmd) for i in range(len(b.legs))]
+        feet_b = b.feet_ref(cmd)
         others = [feet_b[i] for i in self.tripod if i != self.leg]
-        lo, hi = model.lower[0] + s.foothold_yaw_margin, model.upper[0] - s.foothold_yaw_margin
-        yaws, reach = np.meshgrid(
-            np.linspace(lo, hi, s.foothold_grid[0]),
-            np.linspace(*s.foot_reach, s.foothold_grid[1]),
-            indexing="ij",
-        )
-        px = model.hip[0] + reach * np.cos(model.angle + yaws)
-        py = model.hip[1] + reach * np.sin(model.angle + yaws)
+        px, py = b.foothold_candidates(self.leg)
         phi = self.potential.over_candidates(state.to_base(state.com), others, px, py)
+        near = np.zeros(phi.shape, dtype=bool)
         for j in range(len(b.legs)):  # keep clear of the other feet (legs do not self-collide)
             if j != self.leg:
-                phi = np.where(np.hypot(px - feet_b[j][0], py - feet_b[j][1]) < s.foot_spacing, np.inf, phi)
+                near |= np.hypot(px - feet_b[j, 0], py - feet_b[j, 1]) < s.foot_spacing
+        phi[near] = np.inf
         k = np.unravel_index(np.argmin(phi), phi.shape)
         return np.array([px[k], py[k], b.ground_z])
 
