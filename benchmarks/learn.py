@@ -87,9 +87,9 @@ def real(sup, steps: int, supervised: bool) -> None:
     t_make = time.perf_counter() - t0
     lr = _learner(be, sup, supervised, steps)
     try:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         lr.run()
-        dt = time.perf_counter() - t0
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         be.close()
     recs = lr.records
@@ -102,7 +102,11 @@ def real(sup, steps: int, supervised: bool) -> None:
           f"make_backend {t_make:.2f} s)")
     print(f"  {len(recs)} transitions in {dt:.1f} s: {100 * dt / len(recs):.2f} s per 100 transitions "
           f"({100 * backend_t / len(recs):.2f} s in backend.execute)")
-    print(f"  {len(recs) / dt:.2f} transitions/s, {ctrl / dt:.2f} controller activations/s "
+    sim_s = sim * be.world.time_step
+    print(f"  {len(recs) / dt:.2f} transitions/s wall, {len(recs) / cpu:.2f} per CPU s "
+          f"({cpu:.1f} s CPU: on a shared machine the CPU figure is the comparable one); "
+          f"{sim_s / dt:.2f} sim s per wall s, {sim_s / cpu:.2f} per CPU s")
+    print(f"  {ctrl / dt:.2f} controller activations/s "
           f"({ctrl / len(recs):.2f} controllers per action), {sim / dt:.0f} sim steps/s, "
           f"{sim / len(recs):.0f} sim steps per transition")
     print(
