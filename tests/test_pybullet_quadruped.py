@@ -9,6 +9,8 @@ import numpy as np
 import pybullet as pb
 import pytest
 from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dedsctl.backends.base import Backend
 from dedsctl.backends.gaits import load_gait, load_gaits, run_gait
@@ -167,6 +169,68 @@ def test_conditioning_converges_and_asserts_p5(seed):
         assert r.next_state[4] == "1"
         again = be.execute(comp(COND))  # already at the optimum: nothing left to turn
         assert abs(again.yaw_change) < 0.03
+    finally:
+        be.close()
+
+
+def _drifted(state0, body, tripod, dist: float):
+    """``state0`` with the COM moved ``dist`` m towards the nearest edge of ``tripod`` (< 0: away)."""
+    from dataclasses import replace
+
+    from dedsctl.control.geometry import edge_distances
+
+    feet = [state0.links[body.feet[i]][:2] for i in tripod]
+    k = int(np.argmin(edge_distances(state0.com, feet)))
+    a, b = feet[k], feet[(k + 1) % 3]
+    inward = np.array([-(b - a)[1], (b - a)[0]]) / np.linalg.norm(b - a)
+    if np.dot(inward, np.mean(feet, axis=0) - a) < 0:
+        inward = -inward
+    com = state0.com.copy()
+    com[:2] -= inward * dist
+    return replace(state0, com=com)
+
+
+@settings(max_examples=6, deadline=None)
+@given(speed=st.floats(0.03, 0.2), away=st.booleans())
+def test_support_guard_stops_the_turn_before_the_margin_goes(guard_backend, speed, away):
+    """Conditioning subject to the stance: with the COM drifting towards an edge of the protected
+    tripod at ``speed``, the yaw reference stops before the margin reaches ``stability_margin +
+    guard_band``; drifting away never stops it.  (World states are the measured stance with the
+    COM moved; the law only reads them.)"""
+    be, state0 = guard_backend
+    body, s = be.body, be.body.s
+    cmd = be.body.new_command(be.body.initial_configuration(np.random.default_rng(0)))
+    law = body.bind(COND, be.runtime.settings)
+    law.activate(state0, cmd)
+    assert law.protected, "the initial stance 11001 has two stable tripods"
+    weakest = min(law.protected, key=lambda t: body.support_margin(t, state0))
+    law.protected = [weakest]  # one tripod, so "away" is away from every protected edge
+    cmd.yaw_ref += 0.3  # off the anchors' optimum: phi2 pulls the reference back
+    limit = s.stability_margin + s.conditioning.guard_band
+    d0 = body.support_margin(weakest, state0) - (limit + 0.006)  # start 6 mm above the limit
+    dt = body.tick
+    moved_below = total = 0.0
+    for n in range(100):
+        # away: 10 mm inwards at most, so the COM does not run on to the opposite edges
+        shift = -min(speed * n * dt, 0.01) if away else speed * n * dt
+        state = _drifted(state0, body, weakest, d0 + shift)
+        y = cmd.yaw_ref
+        law.term(state, cmd, dt)
+        total += abs(cmd.yaw_ref - y)
+        if body.support_margin(weakest, state) < limit:
+            moved_below += abs(cmd.yaw_ref - y)
+    if away:
+        assert law.blocked == 0.0 and total > 0.2
+    else:
+        assert law.blocked != 0.0 and moved_below == 0.0
+        assert total > 0.0  # it did turn while the margin was still wide
+
+
+@pytest.fixture(scope="module")
+def guard_backend():
+    be = make_backend(seed=0)
+    try:
+        yield be, be.snapshot()
     finally:
         be.close()
 

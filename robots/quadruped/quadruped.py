@@ -527,28 +527,44 @@ class YawConditioning(Law):
         # (conditioning changes no contact predicate in the DEDS model); a contact superior
         # has activated first, so its swinging leg is already excluded
         self.protected = self.b.stable_tripods(self.planted(cmd), state)
+        self._protected_legs = sorted({i for t in self.protected for i in t})
         self.blocked = 0.0  # the yaw direction the guard has stopped (0: none yet)
-        self._margin: float | None = None
+        self._margins: list[float] = []  # the protected margin over the last guard_lookahead s
         self._last_step = 0.0
 
     def guard(self, state: WorldState, dt: float) -> None:
-        """Stop turning in the direction that is taking the last margin of a protected tripod.
+        """Stop turning in the direction that is taking a protected tripod away.
 
-        A higher-priority constraint on the yaw step (Huber & Grupen's conditioning is
-        always subject to the stance): the smallest support margin of the protected
-        tripods, extrapolated ``guard_lookahead`` s ahead at its measured rate of fall, must
-        stay ``guard_band`` above ``stability_margin``; once it would not, the yaw reference
-        moves no further in the direction of its last step for the rest of the activation.
-        The references then stop, phi2 measured goes flat and the law converges -- with p5
-        still 0 if phi2 was not at its maximum, an outcome the DEDS model has.
+        A higher-priority constraint on the yaw step (conditioning is subject to the
+        stance).  A protected tripod is lost in two ways, and each is caught before it
+        happens: (1) its support margin -- the smallest margin m of the protected tripods,
+        extrapolated ``guard_lookahead`` s ahead at its mean rate over the last
+        ``guard_lookahead`` s, must stay ``guard_band`` above ``stability_margin`` while it
+        falls; (2) its contacts -- an unloaded foot of a protected tripod (below
+        ``contact_force``) must stay within half of ``contact_gap`` of the floor (the
+        rotation redistributes the load of four stiff legs, and an unloaded foot can be
+        lifted off).  Once either would not hold, the yaw reference moves no further in the
+        direction of its last step for the rest of the activation.  The references then
+        stand still (stance compliance re-seats an unloaded foot), phi2 measured goes flat
+        and the law converges -- with p5 still 0 if phi2 was not at its maximum, an outcome
+        the DEDS model has.  A margin that is low but not falling does not stop the turn.
         """
-        if not self.protected:
+        if not self.protected or self.blocked != 0.0 or self._last_step == 0.0:
             return
-        m = min(self.b.support_margin(t, state) for t in self.protected)
-        rate = 0.0 if self._margin is None else min(0.0, (m - self._margin) / dt)
-        self._margin = m
-        limit = self.b.s.stability_margin + self.c.guard_band
-        if self.blocked == 0.0 and self._last_step != 0.0 and m + rate * self.c.guard_lookahead < limit:
+        b, s = self.b, self.b.s
+        m = min(b.support_margin(t, state) for t in self.protected)
+        self._margins.append(m)
+        del self._margins[: -max(1, int(round(self.c.guard_lookahead / dt))) - 1]
+        fall = self._margins[0] - m  # over the last len(self._margins) - 1 ticks
+        rate = fall / ((len(self._margins) - 1) * dt) if fall > 0.0 else 0.0
+        limit = s.stability_margin + self.c.guard_band
+        margin_going = fall > 0.0 and m - rate * self.c.guard_lookahead < limit
+        feet = [b.feet[i] for i in self._protected_legs]
+        lifting = any(
+            state.link_forces[f] < s.contact_force and state.links[f][2] - s.foot_radius > 0.5 * s.contact_gap
+            for f in feet
+        )
+        if margin_going or lifting:
             self.blocked = math.copysign(1.0, self._last_step)
 
     def planted(self, cmd: QuadrupedCommand) -> list[int]:
