@@ -16,6 +16,18 @@ Two parts, so one can tell where time goes:
 
 Peak memory is the process's maximum resident set size (ru_maxrss), printed after
 each part; the learner's own Python allocations are measured with tracemalloc.
+
+The real part prints transitions and simulated seconds per wall second *and per CPU
+second* of this process: the development machine has 2 cores shared by several jobs
+(load 8-11), so wall figures mostly measure the neighbours and the CPU figures are
+the ones to compare.  Before the per-tick work of issue 9 item 6 (main at dd93ff5, run
+from an export of that commit with this script:
+``DEDSCTL_ROBOT_PATH=OLD/robots PYTHONPATH=OLD python benchmarks/learn.py --steps 100``),
+load ~8-11:
+
+    100 transitions: 1.30 transitions/s wall, 4.43 per CPU s; 1.08 sim s per wall s, 3.67 per CPU s
+
+After: see docs/robot.md ("Measured") for the same command on the current tree.
 """
 
 from __future__ import annotations

@@ -18,8 +18,8 @@ laws:                            # spec law -> law kind registered by the module
   conditioning: {kind: yaw_conditioning}
 physics:
   time_step: 0.004166666666666667   # 1/240 s
-  solver_iterations: 150        # four loaded point contacts need more than the default 50
-  control_every: 2              # physics steps per control tick (120 Hz)
+  solver_iterations: 100        # four loaded point contacts need more than the default 50 (docs/robot.md)
+  control_every: 3              # physics steps per control tick (80 Hz; docs/robot.md)
   friction: 1.0                 # rubber feet on a floor
   rolling_friction: 0.0005      # a planted sphere foot neither rolls ...
   spinning_friction: 0.001      # ... nor pivots: yaw comes from the gait, not from slipping

@@ -3,8 +3,9 @@
 Physics settings (the robot description's ``physics:``), and why the defaults:
 
 * time step 1/240 s (PyBullet's default, for which its contact model is tuned) with
-  150 solver iterations: several loaded point contacts need more than the default 50
-  for the normal forces to settle, and predicates read those forces every tick;
+  100-150 solver iterations (the quadruped: 100, docs/robot.md): several loaded point
+  contacts need more than the default 50 for the normal forces to settle, and
+  predicates read those forces every tick;
 * ground and tracked-link lateral friction 1.0 (rubber on a floor), small rolling and
   spinning friction on the tracked links so that a sphere foot neither rolls nor
   pivots freely -- a planted foot must stay put while the body turns over it;
