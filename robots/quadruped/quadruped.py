@@ -188,6 +188,8 @@ class QuadrupedBody(Body):
             ConditioningPotential(m.jacobian, m.lower, m.upper, beta=s.conditioning.beta) for m in self.legs
         ]
         self.legset = LegSet(self.legs)  # all legs' kinematics in one numpy pass (per-tick code)
+        self.all_legs = tuple(range(len(self.legs)))
+        self._foothold_grids: dict[int, tuple[Array, Array]] = {}
         self._contacts: tuple[WorldState | None, list[bool]] = (None, [])
         self.ground_z = s.foot_radius - s.body_height  # the ground in the body frame when standing
         phys = description.file.physics
@@ -238,13 +240,19 @@ class QuadrupedBody(Body):
         q, ok = self.legs[i].ik(p_body)
         return self.phi2[i].leg_value(q) if ok else self.s.conditioning.unreachable
 
-    def leg_values(self, legs: NDArray[np.intp], p_body: Array) -> Array:
+    def leg_values(self, legs: tuple[int, ...], p_body: Array) -> Array:
         """:meth:`leg_value` of leg ``legs[k]`` at ``p_body[k]`` for every k, in one pass (same numbers)."""
-        ls = self.legset
+        ls, g = self.legset, self.legset.rows(legs)
         q, ok = ls.ik(legs, p_body)
-        beta = self.s.conditioning.beta
-        v = conditioning_values(q, ls.jacobian(legs, q), ls.lower[legs], ls.upper[legs], beta)
+        v = conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
         return np.where(ok, v, self.s.conditioning.unreachable)
+
+    def phi2_of(self, legs: tuple[int, ...], q: Array) -> Array:
+        """phi2 of leg ``legs[k]`` at joint angles ``q[k]`` for every k (no IK)."""
+        if not legs:
+            return np.zeros(0)
+        ls, g = self.legset, self.legset.rows(legs)
+        return conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
 
     def phi2_sums(
         self, legs: Sequence[int], rel_w: Array, psis: Sequence[float], z: float | None = None
@@ -257,8 +265,7 @@ class QuadrupedBody(Body):
         p_b = np.concatenate([rel_w @ rotz(psi) for psi in psis])  # rows: rot.T @ offset
         if z is not None:
             p_b[:, 2] = z
-        idx = np.tile(np.asarray(legs, dtype=np.intp), len(psis))
-        rows = self.leg_values(idx, p_b).reshape(len(psis), len(legs)).tolist()
+        rows = self.leg_values(tuple(legs) * len(psis), p_b).reshape(len(psis), len(legs)).tolist()
         out = []
         for row in rows:
             total = 0.0
@@ -269,6 +276,29 @@ class QuadrupedBody(Body):
 
     def foot_ref(self, i: int, cmd: Command) -> Array:
         return self.legs[i].fk(cmd.q_ref[self.slices[i]])
+
+    def feet_ref(self, cmd: Command) -> Array:
+        """Every foot at the references (one row per leg, the numbers of :meth:`foot_ref`)."""
+        return self.legset.fk(self.all_legs, self.legs_q(cmd.q_ref))
+
+    def foothold_candidates(self, i: int) -> tuple[Array, Array]:
+        """The body-frame grid (x, y) of leg i's foothold search: hip yaw within its limits less
+        ``foothold_yaw_margin`` by reach over ``foot_reach``; fixed by the settings, so built once."""
+        grid = self._foothold_grids.get(i)
+        if grid is None:
+            s, model = self.s, self.legs[i]
+            lo, hi = model.lower[0] + s.foothold_yaw_margin, model.upper[0] - s.foothold_yaw_margin
+            yaws, reach = np.meshgrid(
+                np.linspace(lo, hi, s.foothold_grid[0]),
+                np.linspace(*s.foot_reach, s.foothold_grid[1]),
+                indexing="ij",
+            )
+            grid = (
+                model.hip[0] + reach * np.cos(model.angle + yaws),
+                model.hip[1] + reach * np.sin(model.angle + yaws),
+            )
+            self._foothold_grids[i] = grid
+        return grid
 
     def leg_jacobian(self, i: int, cmd: Command) -> Array:
         jac = np.zeros((3, len(self.joints)))
@@ -281,7 +311,7 @@ class QuadrupedBody(Body):
 
     def feet_jacobian(self, cmd: Command) -> Array:
         """Every foot's Jacobian rows (leg by leg) over all joints at the references."""
-        blocks = self.legset.jacobian(np.arange(len(self.legs)), self.legs_q(cmd.q_ref))
+        blocks = self.legset.jacobian(self.all_legs, self.legs_q(cmd.q_ref))
         jac = np.zeros((3 * len(self.legs), len(self.joints)))
         for i, sl in enumerate(self.slices):
             jac[3 * i : 3 * i + 3, sl] = blocks[i]
@@ -394,21 +424,15 @@ class TripodContact(Law):
     def foothold(self, state: WorldState, cmd: QuadrupedCommand) -> Array:
         """The reachable foothold (body frame) minimising phi1; a dense local search."""
         b, s = self.b, self.b.s
-        model = b.legs[self.leg]
-        feet_b = [b.foot_ref(i, cmd) for i in range(len(b.legs))]
+        feet_b = b.feet_ref(cmd)
         others = [feet_b[i] for i in self.tripod if i != self.leg]
-        lo, hi = model.lower[0] + s.foothold_yaw_margin, model.upper[0] - s.foothold_yaw_margin
-        yaws, reach = np.meshgrid(
-            np.linspace(lo, hi, s.foothold_grid[0]),
-            np.linspace(*s.foot_reach, s.foothold_grid[1]),
-            indexing="ij",
-        )
-        px = model.hip[0] + reach * np.cos(model.angle + yaws)
-        py = model.hip[1] + reach * np.sin(model.angle + yaws)
+        px, py = b.foothold_candidates(self.leg)
         phi = self.potential.over_candidates(state.to_base(state.com), others, px, py)
+        near = np.zeros(phi.shape, dtype=bool)
         for j in range(len(b.legs)):  # keep clear of the other feet (legs do not self-collide)
             if j != self.leg:
-                phi = np.where(np.hypot(px - feet_b[j][0], py - feet_b[j][1]) < s.foot_spacing, np.inf, phi)
+                near |= np.hypot(px - feet_b[j, 0], py - feet_b[j, 1]) < s.foot_spacing
+        phi[near] = np.inf
         k = np.unravel_index(np.argmin(phi), phi.shape)
         return np.array([px[k], py[k], b.ground_z])
 
@@ -513,7 +537,7 @@ class YawConditioning(Law):
         )
 
     def _feet(self, q: Array) -> Array:
-        return self.b.legset.fk(np.arange(len(self.b.legs)), self.b.legs_q(q)).ravel()
+        return self.b.legset.fk(self.b.all_legs, self.b.legs_q(q)).ravel()
 
     def jacobian(self, state: WorldState, command: Command) -> Array:
         return self.b.feet_jacobian(command)
@@ -603,7 +627,8 @@ class YawConditioning(Law):
 
     def measured_potential(self, state: WorldState, command: Command) -> float:
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
-        return -float(sum(self.b.phi2[i].leg_value(state.q[self.b.slices[i]]) for i in self.planted(cmd)))
+        legs = tuple(self.planted(cmd))
+        return -float(sum(self.b.phi2_of(legs, self.b.legs_q(state.q)[list(legs)]).tolist()))
 
     @classmethod
     def observe(cls, body: Body, inputs: tuple[str, ...], state: WorldState) -> PredicateValue:
