@@ -27,7 +27,11 @@ load ~8-11:
 
     100 transitions: 1.30 transitions/s wall, 4.43 per CPU s; 1.08 sim s per wall s, 3.67 per CPU s
 
-After: see docs/robot.md ("Measured") for the same command on the current tree.
+After (this tree, ``python benchmarks/learn.py --steps 100``, load ~12):
+
+    100 transitions: 1.95 transitions/s wall, 6.80 per CPU s; 1.82 sim s per wall s, 6.36 per CPU s
+
+(docs/robot.md, "Measured", says what changed.)
 """
 
 from __future__ import annotations
