@@ -54,6 +54,7 @@ def test_episode_records_and_summary():
             ["--robot", "quadruped", "--spec", str(ROOT / "specs" / "quadruped.yaml"), "--episodes", "1"],
             "names no programs",
         ),
+        (["--robot", "dexter", "--spec", str(STAGE1), "--steps", "1"], "is episodic"),  # not a backend
     ],
 )
 def test_simulate_episodes_errors_are_one_line(args, message):

@@ -31,7 +31,7 @@ def make_backend(
         from dedsctl.errors import UserError
 
         raise UserError(
-            f"robot '{desc.name}' is episodic: run it with --episodes N --spec STAGE"
+            f"robot '{desc.name}' is episodic (programs, an experimenter): simulate --episodes N --spec STAGE"
         )
     if settings:
         desc = desc.with_settings(**settings)
