@@ -106,7 +106,16 @@ class EpisodicSession:
         )
         ex = self.runtime.execute(bound)
         self.sim_steps += ex.sim_steps
-        return {"converged": ex.converged, "sim_steps": ex.sim_steps}
+        controllers = [  # per member (primary first): what the MMI reads (dedsctl/learning/mmi.py)
+            {"controller": c.name, "law": c.law, "input": list(c.input), "bound": b.name, "entity": e}
+            for c, b, e in zip(parsed.controllers, bound.controllers, self.acted_on(bound), strict=True)
+        ]
+        return {"converged": ex.converged, "sim_steps": ex.sim_steps, "controllers": controllers}
+
+    def acted_on(self, composite: Composite) -> list[str | None]:
+        """Per controller of ``composite``, the entity (a body of the world) it acted on, measured after it
+        ran; the MMI's catalogs are per entity.  A robot that can tell overrides this (None: unknown)."""
+        return [None] * len(composite.controllers)
 
     def run_program(self, name: str, cap: int | None = None) -> dict[str, Any]:
         """Run program ``name`` to its goal or its cap; its predicate then reads the goal's value."""
@@ -116,17 +125,20 @@ class EpisodicSession:
         self.features = {**prog.features, **saved}
         actions = 0
         state = self.observe(preds)
+        steps = []  # its own level's steps: where the MMI finds its inner events
         while actions < (cap or prog.cap) and state[prog.goal] != "1":
             choice = prog.choose(state)
             if choice is None:
                 break
-            self.execute(choice)
+            result = self.execute(choice)
             actions += 1
-            state = self.observe(preds)
+            nxt = self.observe(preds)
+            steps.append({"action": choice, "state": state, "next": nxt, "result": result})
+            state = nxt
         value = P(state[prog.goal])
         self.outcomes[name] = P.NO_REFERENCE if value is P.UNKNOWN else value
         self.features = saved
-        return {"program": name, "actions": actions, "outcome": self.outcomes[name].value}
+        return {"program": name, "actions": actions, "outcome": self.outcomes[name].value, "steps": steps}
 
     def close(self) -> None:
         self.world.close()

@@ -9,13 +9,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import numpy as np
+
 from dedsctl.backends.programs import Program
 from dedsctl.backends.session import EpisodicSession
 from dedsctl.control.runtime import ExecutionSettings
+from dedsctl.synthesis.controllers import Composite
 
 from . import laws as _laws  # noqa: F401 (registers the law kinds)
 from .body import DexterBody
 from .experimenter import Experimenter
+from .sensors import entity_geometry
 from .settings import DexterSettings
 from .world import DexterWorld
 
@@ -52,3 +56,39 @@ class DexterSession(EpisodicSession):
             programs,
             execution or settings.execution,
         )
+
+    def acted_on(self, composite: Composite) -> list[str | None]:
+        """Per controller, the entity it acted on, measured now (the MMI's catalogs are per entity):
+        track/cond, the body whose blob of its feature it selects (the blue patch belongs to the ball; cond
+        only while it holds it); grab, the body both fingertips press on; reach, the saturated entity its
+        target was triangulated from (nearest in direction from the shoulder: the target is clipped to the
+        workspace); saccade, None."""
+        state = self.world.snapshot()
+        by_uid = {uid: name for name, uid in self.world.ids.items()}
+        geometry = entity_geometry(self.world)
+        owner = {ent: by_uid.get(g.body) for ent, g in geometry.items()}
+        out: list[str | None] = []
+        for c in composite.controllers:
+            kind = self.body.law_kinds.get(c.law)
+            entity = None
+            if kind in ("track", "cond"):
+                blob = self.body.select_blob(state, c.input[0])
+                entity = owner.get(blob.entity) if blob is not None else None
+                if kind == "cond" and self.body.held_point(state, c.input[0]) is None:
+                    entity = None
+            elif kind == "grab":
+                uid = self.body.grasped_body(state)
+                entity = by_uid.get(uid) if uid is not None else None
+            elif kind == "reach" and self.body.memory.reach_target is not None:
+                shoulder = np.asarray(self.body.law_settings.workspace[:3])
+                aim = self.body.memory.reach_target - shoulder
+                feature = self.settings.features.get(self.body.law_settings.reach_feature)
+                best: tuple[float, str | None] | None = None
+                for ent in feature.entities if feature is not None else ():
+                    d = geometry[ent].point - shoulder
+                    cos = float(aim @ d / (np.linalg.norm(aim) * np.linalg.norm(d) + 1e-12))
+                    if best is None or cos > best[0]:
+                        best = (cos, owner.get(ent))
+                entity = best[1] if best is not None else None
+            out.append(entity)
+        return out
