@@ -16,6 +16,22 @@ Two parts, so one can tell where time goes:
 
 Peak memory is the process's maximum resident set size (ru_maxrss), printed after
 each part; the learner's own Python allocations are measured with tracemalloc.
+
+The real part prints transitions and simulated seconds per wall second *and per CPU
+second* of this process: the development machine has 2 cores shared by several jobs
+(load 8-11), so wall figures mostly measure the neighbours and the CPU figures are
+the ones to compare.  Before the per-tick work of issue 9 item 6 (main at dd93ff5, run
+from an export of that commit with this script:
+``DEDSCTL_ROBOT_PATH=OLD/robots PYTHONPATH=OLD python benchmarks/learn.py --steps 100``),
+load ~8-11:
+
+    100 transitions: 1.30 transitions/s wall, 4.43 per CPU s; 1.08 sim s per wall s, 3.67 per CPU s
+
+After (this tree, ``python benchmarks/learn.py --steps 100``, load ~12):
+
+    100 transitions: 1.95 transitions/s wall, 6.80 per CPU s; 1.82 sim s per wall s, 6.36 per CPU s
+
+(docs/robot.md, "Measured", says what changed.)
 """
 
 from __future__ import annotations
@@ -87,9 +103,9 @@ def real(sup, steps: int, supervised: bool) -> None:
     t_make = time.perf_counter() - t0
     lr = _learner(be, sup, supervised, steps)
     try:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         lr.run()
-        dt = time.perf_counter() - t0
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         be.close()
     recs = lr.records
@@ -102,7 +118,11 @@ def real(sup, steps: int, supervised: bool) -> None:
           f"make_backend {t_make:.2f} s)")
     print(f"  {len(recs)} transitions in {dt:.1f} s: {100 * dt / len(recs):.2f} s per 100 transitions "
           f"({100 * backend_t / len(recs):.2f} s in backend.execute)")
-    print(f"  {len(recs) / dt:.2f} transitions/s, {ctrl / dt:.2f} controller activations/s "
+    sim_s = sim * be.world.time_step
+    print(f"  {len(recs) / dt:.2f} transitions/s wall, {len(recs) / cpu:.2f} per CPU s "
+          f"({cpu:.1f} s CPU: on a shared machine the CPU figure is the comparable one); "
+          f"{sim_s / dt:.2f} sim s per wall s, {sim_s / cpu:.2f} per CPU s")
+    print(f"  {ctrl / dt:.2f} controller activations/s "
           f"({ctrl / len(recs):.2f} controllers per action), {sim / dt:.0f} sim steps/s, "
           f"{sim / len(recs):.0f} sim steps per transition")
     print(

@@ -3,7 +3,8 @@
 Same contract as every engine (:mod:`dedsctl.synthesis.engine`).  Boolean operations and
 cube quantifiers run in C.  Counts never use CUDD's ``Cudd_CountMinterm``, a double that
 rounds beyond 2^53: :meth:`CuddStates.count` is a memoised traversal of the diagram with
-Python integers.  Over all M variables of the manager a node's model count is
+Python integers -- unless the count provably fits a double (:data:`EXACT_DOUBLE_VARIABLES`).
+Over all M variables of the manager a node's model count is
 ``(|low| + |high|) / 2`` whatever its level and whatever levels its children skip, and a
 complemented edge denotes ``2^M − |node|``; so counts do not depend on the variable order
 and survive dynamic reordering.  As in :mod:`~dedsctl.synthesis.bddset`, each variable has
@@ -18,12 +19,20 @@ from dd import cudd
 
 from dedsctl.synthesis.diagram import DiagramStates
 
-# Dynamic reordering (group sifting) on by default: on the dense benchmark (benchmarks/synthesis.py,
-# seeds 1-3) it costs ~10 % at 30 predicates and halves the time at 40, where one seed's reachable
-# sets outgrow the order chosen for the constraints (CPU seconds, sum of 3 seeds: 1.06 off / 1.20 on
-# at 30; >35 off / 17 on at 40).
+# Dynamic reordering (group sifting) on by default: off, dense specs of 40 predicates take 2-3x as long
+# (seed 1: 12.9-14.3 CPU s off, 5.3-5.7 on), the reachable sets outgrowing the order chosen for the
+# constraints.  Each sifting lets a variable wander while the diagram stays within SIFT_MAX_GROWTH of
+# its size; CUDD's 1.2 let single siftings of ~200k live nodes cost 10-15 s (dense-40 seeds 11, 12,
+# 14: 15-30 CPU s in all), 1.05 keeps every sifting short at no loss on the easy seeds (seeds 11, 12,
+# 14: 8.5-10 CPU s; seed 1 5.3, seed 8 2.9).  Measured with benchmarks/synthesis.py on a shared machine.
 REORDERING_DEFAULT = True
+SIFT_MAX_GROWTH = 1.05
 _MEMO_LIMIT = 1 << 20  # counted nodes kept between counts (each pins its node)
+# Cudd_CountMinterm over k variables gives every node the value sum over its paths to `true` of
+# 2^(k - path length): integers below 2^k throughout, sums of them and 2^k minus them for
+# complemented edges.  A double holds every integer below 2^53 exactly, so for k <= 52 every
+# intermediate and the result are exact; beyond, the memoised traversal with Python integers.
+EXACT_DOUBLE_VARIABLES = 52
 
 
 class CuddStates(DiagramStates):
@@ -36,7 +45,7 @@ class CuddStates(DiagramStates):
         self._setup(predicates)
         self.bdd = cudd.BDD()
         self.reordering = REORDERING_DEFAULT if reordering is None else reordering
-        self.bdd.configure(reordering=False)
+        self.bdd.configure(reordering=False, max_growth=SIFT_MAX_GROWTH)
         self._names = [f"v{i}" for i in range(self.n)]
         self._primed = [f"w{i}" for i in range(self.n)]
         for i in order if order is not None else range(self.n):
@@ -101,8 +110,14 @@ class CuddStates(DiagramStates):
             stack.pop()
         return known(u)  # type: ignore[return-value]
 
+    def _count_over(self, u, k: int) -> int:
+        """Models of ``u`` over ``k`` variables holding its support (C speed while a double is exact)."""
+        if k <= EXACT_DOUBLE_VARIABLES:
+            return int(self.bdd.count(u, k))
+        return self._models(u) >> (2 * self.n - k)
+
     def count(self, s) -> int:
-        return self._models(s) >> self.n  # the primed copies are free in s
+        return self._count_over(s, self.n)  # the primed copies are free in s
 
     def count_outcomes(self, enabled, outcomes, mask: int) -> int:
         """|{(x, y): x ∈ enabled, y ∈ outcomes agreeing with x outside ``mask``}|, exactly."""
@@ -110,7 +125,7 @@ class CuddStates(DiagramStates):
         if outcomes == self._true:
             return self.count(enabled) << len(axes)
         renamed = self.bdd.let({self._names[i]: self._primed[i] for i in axes}, outcomes)
-        return self._models(enabled & renamed) >> (self.n - len(axes))
+        return self._count_over(enabled & renamed, self.n + len(axes))
 
     def nodes(self, s) -> int:
         return s.dag_size

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from itertools import combinations
 from typing import Any, ClassVar
 
 import numpy as np
@@ -36,9 +37,14 @@ from pydantic import BaseModel, ConfigDict, Field
 from dedsctl.control.controller import Controller, TaskTerm
 from dedsctl.control.geometry import triangle_margin
 from dedsctl.control.harmonic import HarmonicPath
-from dedsctl.control.kinematics import LegModel
+from dedsctl.control.kinematics import LegModel, LegSet
 from dedsctl.control.law import Binding, Body, Command, Law, register_law
-from dedsctl.control.potentials import ConditioningPotential, QuadraticPotential, SupportMomentPotential
+from dedsctl.control.potentials import (
+    ConditioningPotential,
+    QuadraticPotential,
+    SupportMomentPotential,
+    conditioning_values,
+)
 from dedsctl.control.predicates import PredicateValue
 from dedsctl.control.world import Configuration, WorldState
 
@@ -73,6 +79,12 @@ class Conditioning(_Strict):
     unreachable: float = Field(
         -1e3, description="phi2 of a leg whose foot anchor is out of reach (a penalty)"
     )
+    guard_band: float = Field(
+        0.004, ge=0, description="m above stability_margin at which the support guard stops the turn"
+    )
+    guard_lookahead: float = Field(
+        0.1, ge=0, description="s: the guard extrapolates the support margin's fall this far ahead"
+    )
 
 
 class QuadrupedSettings(_Strict):
@@ -98,7 +110,7 @@ class QuadrupedSettings(_Strict):
     preload: float = Field(
         0.0005, ge=0, description="m the touched-down foot is held below its contact point"
     )
-    retarget_footholds: bool = Field(False, description="re-evaluate the phi1 minimiser while the body turns")
+    retarget_footholds: bool = Field(True, description="re-evaluate the phi1 minimiser while the body turns")
     stability_margin: float = Field(0.012, description="m, COM-to-edge distance for a tripod predicate")
     contact_force: float = Field(0.3, ge=0, description="N of normal force for a foot to count as in contact")
     contact_gap: float = Field(0.0015, ge=0, description="m: a foot this close to the ground is in contact")
@@ -175,6 +187,10 @@ class QuadrupedBody(Body):
         self.phi2 = [
             ConditioningPotential(m.jacobian, m.lower, m.upper, beta=s.conditioning.beta) for m in self.legs
         ]
+        self.legset = LegSet(self.legs)  # all legs' kinematics in one numpy pass (per-tick code)
+        self.all_legs = tuple(range(len(self.legs)))
+        self._foothold_grids: dict[int, tuple[Array, Array]] = {}
+        self._contacts: tuple[WorldState | None, list[bool]] = (None, [])
         self.ground_z = s.foot_radius - s.body_height  # the ground in the body frame when standing
         phys = description.file.physics
         self.tick = phys.time_step * phys.control_every
@@ -188,17 +204,33 @@ class QuadrupedBody(Body):
         deflections, so a planted foot of the unloaded pair reads zero force while resting
         0.1 mm above the floor.  A lifted foot is tens of millimetres up.
         """
+        if self._contacts[0] is state:  # every predicate asks, once per snapshot is enough
+            return self._contacts[1]
         s = self.s
-        return [
+        contact = [
             bool(
                 state.link_forces[f] >= s.contact_force or state.links[f][2] - s.foot_radius <= s.contact_gap
             )
             for f in self.feet
         ]
+        self._contacts = (state, contact)
+        return contact
 
     def planted(self, legs: Sequence[int], state: WorldState) -> bool:
         contact = self.in_contact(state)
         return all(contact[i] for i in legs) and not state.other_contact
+
+    def support_margin(self, legs: Sequence[int], state: WorldState) -> float:
+        """The COM projection's signed distance to the edges of the feet's triangle (m, > 0 inside)."""
+        return triangle_margin(state.com, [state.links[self.feet[i]] for i in legs])
+
+    def stable_tripods(self, legs: Sequence[int], state: WorldState) -> list[tuple[int, ...]]:
+        """The tripods of ``legs`` that are stable now: planted, COM inside by ``stability_margin``."""
+        return [
+            t
+            for t in combinations(sorted(legs), 3)
+            if self.planted(t, state) and self.support_margin(t, state) >= self.s.stability_margin
+        ]
 
     def legs_of(self, resources: Sequence[str]) -> list[int]:
         return [self.leg_of[r] for r in resources if r in self.leg_of]
@@ -208,12 +240,81 @@ class QuadrupedBody(Body):
         q, ok = self.legs[i].ik(p_body)
         return self.phi2[i].leg_value(q) if ok else self.s.conditioning.unreachable
 
+    def leg_values(self, legs: tuple[int, ...], p_body: Array) -> Array:
+        """:meth:`leg_value` of leg ``legs[k]`` at ``p_body[k]`` for every k, in one pass (same numbers)."""
+        ls, g = self.legset, self.legset.rows(legs)
+        q, ok = ls.ik(legs, p_body)
+        v = conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
+        return np.where(ok, v, self.s.conditioning.unreachable)
+
+    def phi2_of(self, legs: tuple[int, ...], q: Array) -> Array:
+        """phi2 of leg ``legs[k]`` at joint angles ``q[k]`` for every k (no IK)."""
+        if not legs:
+            return np.zeros(0)
+        ls, g = self.legset, self.legset.rows(legs)
+        return conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
+
+    def phi2_sums(
+        self, legs: Sequence[int], rel_w: Array, psis: Sequence[float], z: float | None = None
+    ) -> list[float]:
+        """Per body yaw in ``psis``: the sum over ``legs`` of phi2 with each foot at ``rel_w`` (world
+        offsets from the body, one row per leg) seen from the body turned to that yaw; ``z``
+        overrides the feet's body-frame height.  The legs are summed in order, as scalars."""
+        if not legs:
+            return [0.0 for _ in psis]
+        p_b = np.concatenate([rel_w @ rotz(psi) for psi in psis])  # rows: rot.T @ offset
+        if z is not None:
+            p_b[:, 2] = z
+        rows = self.leg_values(tuple(legs) * len(psis), p_b).reshape(len(psis), len(legs)).tolist()
+        out = []
+        for row in rows:
+            total = 0.0
+            for v in row:
+                total += v
+            out.append(total)
+        return out
+
     def foot_ref(self, i: int, cmd: Command) -> Array:
         return self.legs[i].fk(cmd.q_ref[self.slices[i]])
+
+    def feet_ref(self, cmd: Command) -> Array:
+        """Every foot at the references (one row per leg, the numbers of :meth:`foot_ref`)."""
+        return self.legset.fk(self.all_legs, self.legs_q(cmd.q_ref))
+
+    def foothold_candidates(self, i: int) -> tuple[Array, Array]:
+        """The body-frame grid (x, y) of leg i's foothold search: hip yaw within its limits less
+        ``foothold_yaw_margin`` by reach over ``foot_reach``; fixed by the settings, so built once."""
+        grid = self._foothold_grids.get(i)
+        if grid is None:
+            s, model = self.s, self.legs[i]
+            lo, hi = model.lower[0] + s.foothold_yaw_margin, model.upper[0] - s.foothold_yaw_margin
+            yaws, reach = np.meshgrid(
+                np.linspace(lo, hi, s.foothold_grid[0]),
+                np.linspace(*s.foot_reach, s.foothold_grid[1]),
+                indexing="ij",
+            )
+            grid = (
+                model.hip[0] + reach * np.cos(model.angle + yaws),
+                model.hip[1] + reach * np.sin(model.angle + yaws),
+            )
+            self._foothold_grids[i] = grid
+        return grid
 
     def leg_jacobian(self, i: int, cmd: Command) -> Array:
         jac = np.zeros((3, len(self.joints)))
         jac[:, self.slices[i]] = self.legs[i].jacobian(cmd.q_ref[self.slices[i]])
+        return jac
+
+    def legs_q(self, q: Array) -> Array:
+        """The joint vector as one (hip yaw, hip pitch, knee) row per leg."""
+        return np.stack([q[sl] for sl in self.slices])
+
+    def feet_jacobian(self, cmd: Command) -> Array:
+        """Every foot's Jacobian rows (leg by leg) over all joints at the references."""
+        blocks = self.legset.jacobian(self.all_legs, self.legs_q(cmd.q_ref))
+        jac = np.zeros((3 * len(self.legs), len(self.joints)))
+        for i, sl in enumerate(self.slices):
+            jac[3 * i : 3 * i + 3, sl] = blocks[i]
         return jac
 
     # -- Body ------------------------------------------------------------------------------
@@ -323,21 +424,15 @@ class TripodContact(Law):
     def foothold(self, state: WorldState, cmd: QuadrupedCommand) -> Array:
         """The reachable foothold (body frame) minimising phi1; a dense local search."""
         b, s = self.b, self.b.s
-        model = b.legs[self.leg]
-        feet_b = [b.foot_ref(i, cmd) for i in range(len(b.legs))]
+        feet_b = b.feet_ref(cmd)
         others = [feet_b[i] for i in self.tripod if i != self.leg]
-        lo, hi = model.lower[0] + s.foothold_yaw_margin, model.upper[0] - s.foothold_yaw_margin
-        yaws, reach = np.meshgrid(
-            np.linspace(lo, hi, s.foothold_grid[0]),
-            np.linspace(*s.foot_reach, s.foothold_grid[1]),
-            indexing="ij",
-        )
-        px = model.hip[0] + reach * np.cos(model.angle + yaws)
-        py = model.hip[1] + reach * np.sin(model.angle + yaws)
+        px, py = b.foothold_candidates(self.leg)
         phi = self.potential.over_candidates(state.to_base(state.com), others, px, py)
+        near = np.zeros(phi.shape, dtype=bool)
         for j in range(len(b.legs)):  # keep clear of the other feet (legs do not self-collide)
             if j != self.leg:
-                phi = np.where(np.hypot(px - feet_b[j][0], py - feet_b[j][1]) < s.foot_spacing, np.inf, phi)
+                near |= np.hypot(px - feet_b[j, 0], py - feet_b[j, 1]) < s.foot_spacing
+        phi[near] = np.inf
         k = np.unravel_index(np.argmin(phi), phi.shape)
         return np.array([px[k], py[k], b.ground_z])
 
@@ -422,8 +517,7 @@ class TripodContact(Law):
         legs = b.legs_of(inputs)
         if not b.planted(legs, state):
             return _ZERO
-        margin = triangle_margin(state.com, [state.links[b.feet[i]] for i in legs])
-        return _ONE if margin >= b.s.stability_margin else _ZERO
+        return _ONE if b.support_margin(legs, state) >= b.s.stability_margin else _ZERO
 
 
 @register_law("yaw_conditioning")
@@ -443,30 +537,84 @@ class YawConditioning(Law):
         )
 
     def _feet(self, q: Array) -> Array:
-        return np.concatenate([m.fk(q[sl]) for m, sl in zip(self.b.legs, self.b.slices, strict=True)])
+        return self.b.legset.fk(self.b.all_legs, self.b.legs_q(q)).ravel()
 
     def jacobian(self, state: WorldState, command: Command) -> Array:
-        return np.vstack([self.b.leg_jacobian(i, command) for i in range(len(self.b.legs))])
+        return self.b.feet_jacobian(command)
 
     def activate(self, state: WorldState, command: Command) -> None:
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
         pos, rot = cmd.body_ref()
         self.anchors_w = [pos + rot @ self.b.foot_ref(i, cmd) for i in range(len(self.b.legs))]
         self.dz0 = cmd.dz.copy()  # compliance offsets already contained in the anchors
+        # the support guard: every tripod of the planted legs that is stable now must stay so
+        # (conditioning changes no contact predicate in the DEDS model); a contact superior
+        # has activated first, so its swinging leg is already excluded
+        self.protected = self.b.stable_tripods(self.planted(cmd), state)
+        self._protected_legs = sorted({i for t in self.protected for i in t})
+        self.blocked = 0.0  # the yaw direction the guard has stopped (0: none yet)
+        self._margins: list[float] = []  # the protected margin over the last guard_lookahead s
+        self._last_step = 0.0
+
+    def guard(self, state: WorldState, dt: float) -> None:
+        """Stop turning in the direction that is taking a protected tripod away.
+
+        A higher-priority constraint on the yaw step (conditioning is subject to the
+        stance).  A protected tripod is lost in two ways, and each is caught before it
+        happens: (1) its support margin -- the smallest margin m of the protected tripods,
+        extrapolated ``guard_lookahead`` s ahead at its mean rate over the last
+        ``guard_lookahead`` s, must stay ``guard_band`` above ``stability_margin`` while it
+        falls; (2) its contacts -- an unloaded foot of a protected tripod (below
+        ``contact_force``) must stay within half of ``contact_gap`` of the floor (the
+        rotation redistributes the load of four stiff legs, and an unloaded foot can be
+        lifted off).  Once either would not hold, the yaw reference moves no further in the
+        direction of its last step for the rest of the activation.  The references then
+        stand still (stance compliance re-seats an unloaded foot), phi2 measured goes flat
+        and the law converges -- with p5 still 0 if phi2 was not at its maximum, an outcome
+        the DEDS model has.  A margin that is low but not falling does not stop the turn.
+        """
+        if not self.protected or self.blocked != 0.0 or self._last_step == 0.0:
+            return
+        b, s = self.b, self.b.s
+        m = min(b.support_margin(t, state) for t in self.protected)
+        self._margins.append(m)
+        del self._margins[: -max(1, int(round(self.c.guard_lookahead / dt))) - 1]
+        fall = self._margins[0] - m  # over the last len(self._margins) - 1 ticks
+        rate = fall / ((len(self._margins) - 1) * dt) if fall > 0.0 else 0.0
+        limit = s.stability_margin + self.c.guard_band
+        margin_going = fall > 0.0 and m - rate * self.c.guard_lookahead < limit
+        feet = [b.feet[i] for i in self._protected_legs]
+        lifting = any(
+            state.link_forces[f] < s.contact_force and state.links[f][2] - s.foot_radius > 0.5 * s.contact_gap
+            for f in feet
+        )
+        if margin_going or lifting:
+            self.blocked = math.copysign(1.0, self._last_step)
 
     def planted(self, cmd: QuadrupedCommand) -> list[int]:
         return [i for i in range(len(self.b.legs)) if i not in cmd.swinging]
 
     def value_at(self, psi: float, cmd: QuadrupedCommand) -> float:
         """phi2 with the body reference rotated to ``psi`` and the planted feet at their anchors."""
-        rot = rotz(psi)
-        return sum(self.b.leg_value(i, rot.T @ (self.anchors_w[i] - cmd.body_pos)) for i in self.planted(cmd))
+        return self.values_at([psi], cmd)[0]
+
+    def values_at(self, psis: Sequence[float], cmd: QuadrupedCommand) -> list[float]:
+        """:meth:`value_at` for several yaws in one pass."""
+        legs = self.planted(cmd)
+        rel = np.array([self.anchors_w[i] - cmd.body_pos for i in legs]).reshape(len(legs), 3)
+        return self.b.phi2_sums(legs, rel, psis)
 
     def term(self, state: WorldState, command: Command, dt: float) -> TaskTerm:
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
         d = self.c.delta
-        g = (self.value_at(cmd.yaw_ref + d, cmd) - self.value_at(cmd.yaw_ref - d, cmd)) / (2 * d)
-        cmd.yaw_ref += float(np.clip(self.c.gain * g * dt, -self.c.rate * dt, self.c.rate * dt))
+        up, down = self.values_at([cmd.yaw_ref + d, cmd.yaw_ref - d], cmd)
+        g = (up - down) / (2 * d)
+        self.guard(state, dt)
+        step = float(np.clip(self.c.gain * g * dt, -self.c.rate * dt, self.c.rate * dt))
+        if step * self.blocked > 0.0:
+            step = 0.0
+        cmd.yaw_ref += step
+        self._last_step = step
         pos, rot = cmd.body_ref()
         self._goal = np.concatenate(
             [
@@ -479,7 +627,8 @@ class YawConditioning(Law):
 
     def measured_potential(self, state: WorldState, command: Command) -> float:
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
-        return -float(sum(self.b.phi2[i].leg_value(state.q[self.b.slices[i]]) for i in self.planted(cmd)))
+        legs = tuple(self.planted(cmd))
+        return -float(sum(self.b.phi2_of(legs, self.b.legs_q(state.q)[list(legs)]).tolist()))
 
     @classmethod
     def observe(cls, body: Body, inputs: tuple[str, ...], state: WorldState) -> PredicateValue:
@@ -488,19 +637,11 @@ class YawConditioning(Law):
         legs = b.legs_of(inputs)
         if not b.planted(legs, state):
             return _ZERO
-        pos, yaw = state.base_pos, state.yaw
-
-        def phi2(offset: float) -> float:
-            rot = rotz(yaw + offset)
-            total = 0.0
-            for i in legs:
-                p_b = rot.T @ (state.links[b.feet[i]] - pos)
-                p_b[2] = b.ground_z  # the body held level at the nominal height
-                total += b.leg_value(i, p_b)
-            return total
-
-        tol = b.s.conditioning.tol
-        return _ONE if phi2(0.0) >= max(phi2(tol), phi2(-tol)) else _ZERO
+        yaw, tol = state.yaw, b.s.conditioning.tol
+        rel = state.links[[b.feet[i] for i in legs]] - state.base_pos
+        # the body held level at the nominal height, turned by 0 and +-tol
+        here, up, down = b.phi2_sums(legs, rel, [yaw + 0.0, yaw + tol, yaw + -tol], z=b.ground_z)
+        return _ONE if here >= max(up, down) else _ZERO
 
 
 BODY = QuadrupedBody
