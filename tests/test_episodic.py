@@ -4,6 +4,7 @@ optimal 2-step chain learned in 25 episodes."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace as NS
 
@@ -185,17 +186,7 @@ class OnlyA:
 
 def test_epsilon_greedy_picks_only_enabled_actions_in_training():
     stage = toy_stage()
-    stage = LearningStage(
-        1,
-        "Toy",
-        stage.spec,
-        stage.spec_path,
-        stage.predicates,
-        stage.actions,
-        stage.goal,
-        OnlyA(stage.supervisor),
-        stage.feedback,
-    )
+    stage = replace(stage, supervisor=OnlyA(stage.supervisor))
     res = train(ChainWorld(), stage, EpisodicSettings(episodes=25, epsilon=1.0), seed=1)
     firsts = [ep.steps[0] for ep in res.episodes]
     assert all(s["action"] == A for s in firsts) and set(res.q["XX"]) == {A}
@@ -265,17 +256,7 @@ class Unsafe(OnlyA):
 
 def test_a_next_state_outside_the_supervisor_is_a_counted_violation_that_ends_the_episode():
     stage = toy_stage()
-    stage = LearningStage(
-        1,
-        "Toy",
-        stage.spec,
-        stage.spec_path,
-        stage.predicates,
-        stage.actions,
-        stage.goal,
-        Unsafe(stage.supervisor),
-        stage.feedback,
-    )
+    stage = replace(stage, supervisor=Unsafe(stage.supervisor))
     res = train(ChainWorld(), stage, EpisodicSettings(episodes=25), seed=2)
     for ep in res.episodes:
         bad = [s for s in ep.steps if s["next"] == "X-"]
