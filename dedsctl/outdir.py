@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import errno
-import fcntl
 import json
 import os
 import shutil
@@ -38,9 +37,9 @@ from typing import Any
 
 from dedsctl.errors import UserError
 from dedsctl.fileio import atomic_write_bytes, os_error
+from dedsctl.runlock import LOCK, RunLock, hold, lock_directory
 
 MARKER = ".dedsctl-run"
-LOCK = ".dedsctl-lock"
 MARKER_FORMAT = 1
 KINDS = ("run", "trials", "curriculum")
 _WHAT = {"run": "learning run", "trials": "trials directory", "curriculum": "curriculum directory"}
@@ -75,74 +74,16 @@ def read_marker(path: Path) -> dict[str, Any] | None:
 
 
 def marker(kind: str) -> dict[str, Any]:
-    return {"format": MARKER_FORMAT, "kind": kind, "run_id": uuid.uuid4().hex,
-            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    return {
+        "format": MARKER_FORMAT,
+        "kind": kind,
+        "run_id": uuid.uuid4().hex,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
 
 
 def write_marker(path: Path, kind: str) -> None:
     atomic_write_bytes(Path(path) / MARKER, _json_bytes(marker(kind)))
-
-
-# --------------------------------------------------------------------------- locks
-class RunLock:
-    """An exclusive ``flock`` on a directory's lock file; the OS drops it when the process dies."""
-
-    def __init__(self, fd: int, path: Path) -> None:
-        self.fd, self.path = fd, path
-
-    def release(self) -> None:
-        if self.fd >= 0:
-            os.close(self.fd)
-            self.fd = -1
-
-
-_HELD: dict[str, RunLock] = {}
-
-
-def _lock(directory: Path, shown: str | Path, create_only: bool = False) -> RunLock:
-    flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC | (os.O_EXCL if create_only else 0)
-    try:
-        fd = os.open(Path(directory) / LOCK, flags, 0o644)
-    except FileExistsError:
-        raise UserError(f"{shown} is being set up by another dedsctl process") from None
-    except OSError as err:
-        if err.errno == errno.ELOOP:
-            raise UserError(f"{Path(shown) / LOCK} is a symbolic link; remove it") from None
-        raise os_error(err, shown, "cannot lock") from None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError as err:
-        holder = ""
-        with contextlib.suppress(OSError, ValueError):
-            holder = f" (pid {int(os.pread(fd, 32, 0).decode().strip())})"
-        os.close(fd)
-        if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-            raise UserError(
-                f"{shown} is in use by another dedsctl process{holder}; wait for it to end"
-            ) from None
-        raise os_error(err, shown, "cannot lock") from None
-    with contextlib.suppress(OSError):
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-    return RunLock(fd, Path(directory))
-
-
-def _key(path: Path) -> str:
-    return os.path.realpath(path)
-
-
-def release(path: Path) -> None:
-    """Release this process's lock on ``path`` (a no-op if it holds none)."""
-    lock = _HELD.pop(_key(path), None)
-    if lock is not None:
-        lock.release()
-
-
-def _hold(path: Path, lock: RunLock) -> None:
-    old = _HELD.pop(_key(path), None)
-    if old is not None:
-        old.release()
-    _HELD[_key(path)] = lock
 
 
 # --------------------------------------------------------------------------- claiming a directory
@@ -207,11 +148,12 @@ def check_claim(path: str | Path, kind: str = "run", force: bool = False) -> Non
     how = _judge(shown, target, lst, kind, force)
     check_writable(target / ".dedsctl-probe" if how != "new" else target)
     if how == "replace":
-        _lock(target, shown).release()  # refused if another process holds it
+        lock_directory(target, shown).release()  # refused if another process holds it
 
 
-def claim_new(path: str | Path, kind: str = "run", force: bool = False,
-              files: dict[str, bytes] | None = None) -> Path:
+def claim_new(
+    path: str | Path, kind: str = "run", force: bool = False, files: dict[str, bytes] | None = None
+) -> Path:
     """Make ``path`` a fresh, marked directory of ``kind`` holding ``files``, locked by this process.
 
     Returns ``path``.  See the module docstring for what is refused and how a forced
@@ -233,10 +175,10 @@ def claim_new(path: str | Path, kind: str = "run", force: bool = False,
                     f"{shown} was created by another process meanwhile; choose another --out"
                 ) from None
             raise os_error(err, shown, "cannot create") from None
-        _hold(target, lock)
+        hold(target, lock)
         return shown
     if how == "empty":
-        lock = _lock(target, shown, create_only=True)
+        lock = lock_directory(target, shown, create_only=True)
         try:
             if set(os.listdir(target)) != {LOCK}:
                 raise UserError(
@@ -248,9 +190,9 @@ def claim_new(path: str | Path, kind: str = "run", force: bool = False,
             with contextlib.suppress(OSError):
                 os.unlink(target / LOCK)
             raise
-        _hold(target, lock)
+        hold(target, lock)
         return shown
-    old_lock = _lock(target, shown)
+    old_lock = lock_directory(target, shown)
     try:
         new, lock = _build_beside(target, kind, files)
         try:
@@ -261,7 +203,7 @@ def claim_new(path: str | Path, kind: str = "run", force: bool = False,
             raise
     finally:
         old_lock.release()
-    _hold(target, lock)
+    hold(target, lock)
     _remove_old(aside)
     return shown
 
@@ -291,7 +233,7 @@ def claim_existing(path: str | Path, kind: str = "run") -> Path:
                 raise UserError(
                     f"{Path(shown) / entry.name} is a symbolic link; a run's files must be its own"
                 )
-    _hold(target, _lock(target, shown))
+    hold(target, lock_directory(target, shown))
     return shown
 
 
@@ -325,7 +267,7 @@ def _build_beside(target: Path, kind: str, files: dict[str, bytes] | None) -> tu
         mask = os.umask(0)
         os.umask(mask)
         os.chmod(new, 0o777 & ~mask)
-        lock = _lock(new, new)
+        lock = lock_directory(new, new)
     except BaseException:
         shutil.rmtree(new, ignore_errors=True)
         raise
@@ -398,10 +340,8 @@ def _remove_stale(target: Path) -> None:
             if read_marker(p) is None:
                 continue
             try:
-                lock = _lock(p, p)
+                lock = lock_directory(p, p)
             except UserError:
                 continue  # another process is building it
             lock.release()
             shutil.rmtree(p, ignore_errors=True)
-
-

@@ -17,7 +17,7 @@ from click.testing import CliRunner
 from learning_fake import ToyBackend, ToySupervisor
 
 import dedsctl.learning.trials as cli_learn
-from dedsctl import outdir
+from dedsctl import outdir, runlock
 from dedsctl.cli import main
 from dedsctl.errors import UserError
 from dedsctl.learning import ActionSpace, LearnerConfig, get_task, new_run, resume_run
@@ -195,7 +195,7 @@ def test_a_file_or_a_dangling_link_as_out_is_refused(toy, tmp_path):
 # --------------------------------------------------------------------------- item 3: locks
 _HOLDER = textwrap.dedent("""
     import sys
-    from dedsctl import outdir
+    from dedsctl import outdir, runlock
     outdir.claim_existing(sys.argv[1], "run")
     print("locked", flush=True)
     sys.stdin.readline()
@@ -328,7 +328,7 @@ def test_a_corrupt_or_deep_checkpoint_is_one_line(finished):
 def test_a_fresh_run_has_a_valid_step_zero_checkpoint(tmp_path):
     run = tmp_path / "run"
     _new(run)
-    outdir.release(run)
+    runlock.release(run)
     lr = _resume(run)  # killed before its first periodic checkpoint: resumable from step 0
     assert lr.step_index == 0
     runmod.execute(run, lr)
@@ -467,7 +467,7 @@ def test_a_symlink_planted_in_a_run_is_refused_on_resume(finished, tmp_path):
 
 _CLAIMER = textwrap.dedent("""
     import os, sys, time
-    from dedsctl import outdir
+    from dedsctl import outdir, runlock
     from dedsctl.errors import UserError
     while not os.path.exists(sys.argv[2]):
         time.sleep(0.001)

@@ -34,7 +34,8 @@ from typing import Any
 
 from dedsctl.errors import UserError
 from dedsctl.fileio import atomic_write_bytes
-from dedsctl.outdir import claim_new, release
+from dedsctl.outdir import claim_new
+from dedsctl.runlock import release
 
 TrialFn = Callable[..., dict[str, Any]]  # runs one trial into kwargs["out"], returns its summary
 RUNTIME_ENV_VAR = "DEDSCTL_RAY_RUNTIME_ENV"

@@ -35,15 +35,14 @@ from dedsctl.errors import UserError
 from dedsctl.fileio import atomic_write_bytes
 from dedsctl.fileio import read_json as _read_json_file
 from dedsctl.outdir import (  # noqa: F401  (re-exported: the run room's one import)
-    LOCK,
     MARKER,
     claim_existing,
     claim_new,
     has_marker,
     read_marker,
-    release,
     write_marker,
 )
+from dedsctl.runlock import LOCK, release  # noqa: F401  (re-exported with the above)
 
 CONFIG = "config.json"
 CHECKPOINT = "checkpoint.json"
