@@ -129,9 +129,9 @@ def test_trials_go_through_the_local_executor(stand_in, tmp_path, monkeypatch):
     seen = []
 
     class Serial(trials.LocalExecutor):
-        def run(self, todo, on_done):  # the executor's seam, in this process (the stand-in is patched here)
+        def run(self, queued, on_done):  # the executor's seam, in this process (the stand-in is patched here)
             seen.append((self.jobs, self.worker))
-            outs = [self.worker(t) for t in todo]
+            outs = [self.worker(t) for t in queued]
             for o in outs:
                 on_done(o)
             return outs

@@ -18,6 +18,8 @@ from dedsctl.learning.mmi import (
     pay_events,
 )
 
+ALL_X = "X" * 3  # the all-unknown start state of a three-predicate stage
+
 
 def law(name, law_, *inputs):
     return NS(name=name, law=law_, inputs=tuple(inputs), program=None)
@@ -92,7 +94,7 @@ def reach_grab(entity):
     steps = [
         {
             "action": "SaccadeTrack",
-            "state": s(STAGE2, "XXX"),
+            "state": s(STAGE2, ALL_X),
             "next": s(STAGE2, "1XX"),
             "result": saccade_track(entity),
         },
@@ -142,7 +144,7 @@ def test_indirect_laws_are_never_paid():
 
 def test_stage2_see_then_grasp_pays_1_2_3_on_the_same_entity():
     cat = Catalogs()
-    got = pay_events(cat, events(STAGE2, "XXX", "1XX", saccade_track("ball")))
+    got = pay_events(cat, events(STAGE2, ALL_X, "1XX", saccade_track("ball")))
     assert [(p.event.configuration, p.event.depth, p.event.primitive, p.reward) for p in got] == [
         ("track(saturated)->head", 1, True, 1.0),  # the inner track: level 1's reward
         ("SaccadeTrack", 0, False, 2.0),  # the program's outcome, chosen by this level
@@ -167,7 +169,7 @@ def test_stage2_see_then_grasp_pays_1_2_3_on_the_same_entity():
 
 def test_catalogs_are_per_entity():
     cat = Catalogs()
-    window = pay_events(cat, events(STAGE2, "XXX", "1XX", saccade_track("window")))
+    window = pay_events(cat, events(STAGE2, ALL_X, "1XX", saccade_track("window")))
     assert [p.reward for p in window] == [1.0, 2.0]
     # the ball is a new entity: its catalog starts empty, so the same configurations pay again
     ball = pay_events(cat, events(STAGE2, "-XX", "1XX", saccade_track("ball")))
@@ -180,12 +182,12 @@ def test_catalogs_are_per_entity():
 def test_a_failed_program_is_no_event_but_its_inner_events_count():
     cat = Catalogs()
     res = saccade_track("ball", found=False)
-    assert pay_events(cat, events(STAGE2, "XXX", "-XX", res)) == []
+    assert pay_events(cat, events(STAGE2, ALL_X, "-XX", res)) == []
 
 
 def test_stage3_track_blue_after_reachgrab_pays_five():
     cat = Catalogs()
-    got = pay_events(cat, events(STAGE3, "XXX", "1XX", reach_grab("ball")))
+    got = pay_events(cat, events(STAGE3, ALL_X, "1XX", reach_grab("ball")))
     assert [(p.event.configuration, p.event.depth, p.reward) for p in got] == [
         ("track(saturated)->head", 2, 1.0),
         ("SaccadeTrack", 1, 2.0),

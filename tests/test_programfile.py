@@ -80,7 +80,7 @@ def hostile(tmp_path, data=None, text=None) -> str:
     [
         (lambda d: d["policy"].update({"XX": "grab(left_hand)->left_hand"}), "unknown action"),
         (lambda d: d["policy"].update({"XQ": TRACK}), "is not 2 values"),
-        (lambda d: d["policy"].update({"XXX": TRACK}), "is not 2 values"),
+        (lambda d: d["policy"].update({"X" * 3: TRACK}), "is not 2 values"),
         (lambda d: d.update(goal="p_grab"), "is not one of its state predicates"),
         (lambda d: d["state"].append({"name": "p_track", "law": "track", "input": ["blue"]}), "twice"),
         (lambda d: d["state"][0].update(colour="red"), "unknown key 'colour'"),

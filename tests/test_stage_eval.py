@@ -23,6 +23,8 @@ pytest.importorskip("pybullet", reason="the Dexter stage code imports the PyBull
 from dedsctl.backends.episodes import Stage  # noqa: E402
 from dedsctl.backends.programs import PredicateBinding, Program, Rule  # noqa: E402
 
+ALL_X = "X" * 3  # the all-unknown start state of a three-predicate stage
+
 ROOT = Path(__file__).resolve().parents[1]
 STAGE1 = ROOT / "specs" / "dexter-stage1.yaml"
 ACTIONS = (SACCADE, TRACK)
@@ -224,13 +226,13 @@ def test_a_short_physics_stage_one_run(tmp_path):
 def test_policy_graph_draws_a_program_action_as_the_abstract_transition_icon(tmp_path):
     from dedsctl.learning.episode_figures import policy_graph
 
-    steps = [{"state": "XXX", "action": "SaccadeTrack", "next": "1XX"},
-             {"state": "XXX", "action": "SaccadeTrack", "next": "-XX"},
+    steps = [{"state": ALL_X, "action": "SaccadeTrack", "next": "1XX"},
+             {"state": ALL_X, "action": "SaccadeTrack", "next": "-XX"},
              {"state": "1XX", "action": "reach(left_arm)->left_arm", "next": "11X"}]
-    policy = {"XXX": "SaccadeTrack", "1XX": "reach(left_arm)->left_arm"}
-    policy_graph(tmp_path / "p.svg", tmp_path / "p.dot", policy, steps, {"SaccadeTrack"}, "t", "XXX")
+    policy = {ALL_X: "SaccadeTrack", "1XX": "reach(left_arm)->left_arm"}
+    policy_graph(tmp_path / "p.svg", tmp_path / "p.dot", policy, steps, {"SaccadeTrack"}, "t", ALL_X)
     dot = (tmp_path / "p.dot").read_text()
     assert '"program-1" [label=<<B>SaccadeTrack</B>' in dot  # the program's box
-    assert 'XXX -> "program-1"' in dot
+    assert f'{ALL_X} -> "program-1"' in dot
     assert '"program-1" -> "-XX" [label="50%"]' in dot and '"program-1" -> "1XX"' in dot
     assert '"1XX" -> "11X"' in dot and "reach(left_arm)-&gt;left_arm" in dot

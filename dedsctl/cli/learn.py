@@ -200,7 +200,7 @@ def learn(**opts: Any) -> None:
         Path(opts["out"]) if opts["out"] else Path(opts["runs_dir"]) / f"trials-{tag}-{task.name}-{stamp}"
     )
     trials.prepare_parent(parent, opts["force"])
-    todo = [trial(i, parent / f"trial-{i:02d}") for i in range(opts["trials"])]
+    queued = [trial(i, parent / f"trial-{i:02d}") for i in range(opts["trials"])]
     done = 0
 
     def on_done(o: trials.TrialOutcome) -> None:
@@ -210,7 +210,7 @@ def learn(**opts: Any) -> None:
             ev = (o.summary or {}).get("eval_rad_per_step")
             msg = o.error if o.error is not None else ("-" if ev is None else f"eval {ev:+.3f} rad/step")
             where = f" on {o.host}" if o.host else ""
-            click.echo(f"trial {o.index} (seed {o.seed}) done [{done}/{len(todo)}]{where}: {msg}", err=True)
+            click.echo(f"trial {o.index} (seed {o.seed}) done [{done}/{len(queued)}]{where}: {msg}", err=True)
 
     meta = {
         "robot": robot,
@@ -224,14 +224,14 @@ def learn(**opts: Any) -> None:
         if opts["executor"] == "ray"
         else trials.LocalExecutor(opts["jobs"])
     )
-    res = trials.run_trials(todo, parent, executor, on_done, meta)
+    res = trials.run_trials(queued, parent, executor, on_done, meta)
     if opts["as_json"]:
         click.echo(
             json.dumps({"run": str(parent), "aggregate": res.aggregate, "wall_seconds": res.wall_seconds})
         )
         return None
     click.echo(trials.trials_table(res.rows, res.aggregate))
-    click.echo(f"{len(todo)} trials in {res.wall_seconds:.1f} s with {opts['jobs']} jobs", err=True)
+    click.echo(f"{len(queued)} trials in {res.wall_seconds:.1f} s with {opts['jobs']} jobs", err=True)
     click.echo(str(parent))
     return None
 

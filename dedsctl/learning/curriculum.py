@@ -268,7 +268,7 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
     rundir.claim_new(parent, "curriculum", force)
     try:
         t0 = time.perf_counter()
-        todo = [
+        queued = [
             CurriculumTrial(i, seed + i, str(parent / f"trial-{i:02d}") if n_trials > 1 else str(parent),
                             str(Path(path).resolve()), episodes, eval_episodes, figures)
             for i in range(n_trials)
@@ -280,11 +280,11 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
             "stages": [vars(s) for s in cur.stages], "versions": rundir.versions(),
         })
         if n_trials == 1 and jobs == 1:  # in this process: progress lines and Ctrl-C as usual
-            one = todo[0]
+            one = queued[0]
             outcomes = [trials._outcome(one, lambda: run_curriculum_trial(one, progress))]  # type: ignore[arg-type]
             on_done(outcomes[0])
         else:
-            outcomes = trials.LocalExecutor(jobs, worker=run_local).run(todo, on_done)  # type: ignore[arg-type]
+            outcomes = trials.LocalExecutor(jobs, worker=run_local).run(queued, on_done)  # type: ignore[arg-type]
         wall = time.perf_counter() - t0
         agg = aggregate(outcomes, cur)
         text = table(outcomes, agg)

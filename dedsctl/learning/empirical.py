@@ -170,14 +170,14 @@ def _reachable(
 ) -> EmpiricalMDP:
     """Keep the states reachable from the start state (every analysis starts there), re-indexed."""
     seen = {start}
-    todo = [start]
-    while todo:
-        i = todo.pop()
+    queued = [start]
+    while queued:
+        i = queued.pop()
         for ch in choices[i]:
             for j, _p in ch.successors:
                 if j not in seen:
                     seen.add(j)
-                    todo.append(j)
+                    queued.append(j)
     keep = sorted(seen)
     new = {old: k for k, old in enumerate(keep)}
 

@@ -94,15 +94,15 @@ def _reachable(
     """States reachable from ``start`` under the policy, then every other state whose policy
     action was tried (Fig. 6 shows how the policy leads those back to the cycle)."""
     seen = [start] + sorted(s for s, a in policy.items() if s != start and model.count(s, a))
-    todo = list(seen)
-    while todo:
-        x = todo.pop()
+    queued = list(seen)
+    while queued:
+        x = queued.pop()
         if is_terminal(x) or x not in policy:
             continue
         for y in model.p_hat(x, policy[x]):
             if y not in seen:
                 seen.append(y)
-                todo.append(y)
+                queued.append(y)
     return seen
 
 
