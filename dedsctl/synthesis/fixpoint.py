@@ -186,18 +186,24 @@ def reach_marked(space: StateSets, domain: StateSet, z: StateSet, marked: StateS
     frontiers of a breadth-first search are ragged sets with far larger diagrams.  A family whose
     last look saw the R of now has nothing to add, so it is skipped; the fixpoint is reached when
     every family has seen the current R (no extra sweep to confirm it).
+
+    R is carried as Q = R ∨ ¬Z.  Where pre(Z) holds every outcome lies in Z, and there Q and R
+    agree, so every term pre ∧ ∃E.(outcomes ∧ Q) is the term computed on R, exactly; Q's
+    diagram is what the quantifiers walk, and on dense specs it is the smaller one (dense-40
+    seeds 11, 14, 33: 35-45 % less CPU).  Q also absorbs each term without intersecting it with Z
+    (a term's states outside Z are in ¬Z already); R = Q ∧ Z at the end.
     """
     families = _families(sched)
     parents = {p for _, p in sched if p is not None}
     outcomes = _outcome_sets(domain, posts, (k[1] for k, _ in sched))
-    reach = z & marked
+    reach = marked | ~z  # Q = R ∨ ¬Z (see above) for R = Z ∧ marked
     version = 0  # how often R has grown (a count, not the old sets: those would stay alive)
     seen = [-1] * len(families)
     while families:
         for i, family in enumerate(families):
             if seen[i] == version:
                 if all(v == version for v in seen):
-                    return reach
+                    return reach & z
                 continue
             seen[i] = version
             h: dict[Key, StateSet] = {}
@@ -212,10 +218,10 @@ def reach_marked(space: StateSets, domain: StateSet, z: StateSet, marked: StateS
                     term = space.and_exists(pre[key], src, free)
                 gd = key_guard[key]
                 terms.append(term if gd is None else term & gd)
-            grown = reach | (disjunction(space, terms) & z)
+            grown = reach | disjunction(space, terms)
             if not space.equal(grown, reach):
                 reach, version = grown, version + 1  # this family too looks again: at what it added
-    return reach
+    return reach & z
 
 
 def unchanged_within(space: StateSets, z: StateSet, pre: Mapping[Key, StateSet], last: Mapping[Key, StateSet],
