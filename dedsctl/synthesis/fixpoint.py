@@ -179,8 +179,11 @@ def reach_marked(space: StateSets, domain: StateSet, z: StateSet, marked: StateS
                  posts: Mapping[Hashable, StateSet]) -> StateSet:
     """The least R ⊇ Z ∧ marked closed under "some enabled action may end in R", within Z.
 
-    Per key, pre(Z) does not depend on the effect's variables, so pre ∧ ∃E.(outcomes ∧ R) is one
-    relational product ∃F.(pre ∧ H) from the parent's H = ∃E'.(outcomes ∧ R), F = E minus E'.
+    Per key, pre(Z) does not depend on the effect's variables, so its term pre ∧ ∃E.(outcomes ∧ R)
+    is one relational product ∃F.(pre ∧ H) from the parent's term H = pre' ∧ ∃E'.(outcomes ∧ R),
+    F = E minus E': a parent has the same outcome restriction and a smaller effect, so pre ⊆ pre'
+    and H only drops what pre drops anyway (a root's H is outcomes ∧ R).  Conjoining pre inside
+    each quantification keeps every H as small as its term (not the whole ∃E'.R).
     R grows after each family of keys sharing a root (chaotic iteration reaches the same least
     fixpoint in fewer sweeps), and the whole of R is the target, not the last frontier: the
     frontiers of a breadth-first search are ragged sets with far larger diagrams.  A family whose
@@ -211,11 +214,9 @@ def reach_marked(space: StateSets, domain: StateSet, z: StateSet, marked: StateS
             for key, parent in family:
                 src = outcomes[key[1]] & reach if parent is None else h[parent]
                 free = key[0] if parent is None else key[0] & ~parent[0]
+                term = space.and_exists(pre[key], src, free)
                 if key in parents:
-                    h[key] = space.exists(src, free)
-                    term = pre[key] & h[key]
-                else:
-                    term = space.and_exists(pre[key], src, free)
+                    h[key] = term
                 gd = key_guard[key]
                 terms.append(term if gd is None else term & gd)
             grown = reach | disjunction(space, terms)
