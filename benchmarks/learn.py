@@ -18,20 +18,21 @@ Peak memory is the process's maximum resident set size (ru_maxrss), printed afte
 each part; the learner's own Python allocations are measured with tracemalloc.
 
 The real part prints transitions and simulated seconds per wall second *and per CPU
-second* of this process: the development machine has 2 cores shared by several jobs
-(load 8-11), so wall figures mostly measure the neighbours and the CPU figures are
-the ones to compare.  Before the per-tick work of issue 9 item 6 (main at dd93ff5, run
-from an export of that commit with this script:
-``DEDSCTL_ROBOT_PATH=OLD/robots PYTHONPATH=OLD python benchmarks/learn.py --steps 100``),
-load ~8-11:
+second* of this process: the development machine has 2 cores shared by several jobs,
+so wall figures mostly measure the neighbours and the CPU figures are the ones to
+compare.  Issue 9 item 6, run back to back at load ~7.5 (before: main at a02addd run
+from an export of that commit with this script,
+``DEDSCTL_ROBOT_PATH=OLD/robots PYTHONPATH=OLD python benchmarks/learn.py --steps 100``;
+after: this tree, ``python benchmarks/learn.py --steps 100``):
 
-    100 transitions: 1.30 transitions/s wall, 4.43 per CPU s; 1.08 sim s per wall s, 3.67 per CPU s
+    before (1/240 s, 100 iterations, 80 Hz): 100 transitions: 3.53 transitions/s wall,
+        8.19 per CPU s; 3.30 sim s per wall s, 7.65 per CPU s; 224 sim steps per transition
+    after (1/160 s, 30 iterations, 53 Hz, per-tick work): 9.15 transitions/s wall,
+        20.58 per CPU s; 8.36 sim s per wall s, 18.81 per CPU s; 146 sim steps per transition
 
-After (this tree, ``python benchmarks/learn.py --steps 100``, load ~12):
-
-    100 transitions: 1.95 transitions/s wall, 6.80 per CPU s; 1.82 sim s per wall s, 6.36 per CPU s
-
-(docs/robot.md, "Measured", says what changed.)
+The first pass of that item (main at dd93ff5 -> 100 iterations at 80 Hz, batched
+kinematics) had gone from 4.43 to 6.80 transitions per CPU s at load ~8-12.
+(docs/robot.md, "Physics settings" and "Measured", says what changed and why.)
 """
 
 from __future__ import annotations

@@ -117,3 +117,42 @@ def test_safety_check_evaluates_only_the_predicates_it_reads():
     rt.safety_inputs = None
     assert rt.observe_safety(None) == "101"  # type: ignore[arg-type]
     assert asked == list(preds)
+
+
+@settings(max_examples=60, deadline=None)
+@given(rows)
+def test_closed_form_manipulability_equals_the_determinant_form(rs):
+    """|det J| = r * thigh * shank * |sin(knee)| for the yaw-pitch-knee leg (to round-off)."""
+    legs = tuple(r[0] for r in rs)
+    q = np.array([r[1:] for r in rs])
+    jac = SET.jacobian(legs, q)
+    det = np.linalg.det(jac @ np.swapaxes(jac, -1, -2))
+    # compared squared: at a singularity the determinant's round-off (~1e-20) has a square root ~1e-10
+    assert np.allclose(SET.manipulability(legs, q) ** 2, det, rtol=1e-9, atol=1e-18)
+    q[0, 2] = 0.0  # a straight knee: singular
+    g = SET.rows(legs)
+    from dedsctl.control.potentials import SINGULAR, conditioning_from_manipulability
+
+    got = conditioning_from_manipulability(SET.manipulability(legs, q), q, g.lower, g.upper, 1.0)
+    want = conditioning_values(q, SET.jacobian(legs, q), g.lower, g.upper, 1.0)
+    assert got[0] == SINGULAR
+    ok = (got > SINGULAR) & (SET.manipulability(legs, q) > 1e-6)
+    assert np.allclose(got[ok], want[ok], rtol=0.0, atol=1e-7)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=8, max_size=8))
+def test_edge_distances_equal_the_vector_formula(xs):
+    from dedsctl.control.geometry import edge_distances, triangle_margin
+
+    p, tri = np.array(xs[:2]), np.array(xs[2:]).reshape(3, 2)
+    a, b, c = tri
+    area2 = np.cross(b - a, c - a)
+    got = edge_distances(p, tri)
+    if abs(area2) < 1e-12:
+        assert np.all(got == -np.inf)
+        return
+    edges = ((a, b), (b, c), (c, a))
+    want = [np.sign(area2) * np.cross(v - u, p - u) / np.linalg.norm(v - u) for u, v in edges]
+    assert np.allclose(got, want, rtol=1e-12, atol=1e-15)
+    assert triangle_margin(p, tri) == min(got)

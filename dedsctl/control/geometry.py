@@ -9,6 +9,7 @@ slightest disturbance.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -17,31 +18,31 @@ from numpy.typing import ArrayLike, NDArray
 Array = NDArray[np.float64]
 
 
-def _xy(points: ArrayLike) -> Array:
-    arr = np.asarray(points, dtype=float)
-    return arr[..., :2]
-
-
 def edge_distances(point: ArrayLike, triangle: Sequence[ArrayLike]) -> Array:
     """Signed distances of ``point`` to the three edges (positive = inside), any vertex order.
 
     A degenerate triangle (collinear vertices) gives ``-inf`` distances: nothing is inside.
     """
-    p = _xy(point)
-    tri = _xy(np.asarray(triangle, dtype=float))
-    a, b, c = tri
-    area2 = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    return np.array(_edge_distances(point, triangle))
+
+
+def _edge_distances(point: ArrayLike, triangle: Sequence[ArrayLike]) -> tuple[float, float, float]:
+    """:func:`edge_distances` on Python floats: the safety check and the support guard ask for
+    several margins every control tick, and numpy's per-call overhead on 2-vectors was their cost."""
+    px, py = float(point[0]), float(point[1])  # type: ignore[index]
+    (ax, ay), (bx, by), (cx, cy) = ((float(v[0]), float(v[1])) for v in triangle)  # type: ignore[index]
+    area2 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
     if abs(area2) < 1e-12:
-        return np.full(3, -np.inf)
+        return (-math.inf, -math.inf, -math.inf)
     orient = 1.0 if area2 > 0 else -1.0
-    out = np.empty(3)
-    for k, (u, v) in enumerate(((a, b), (b, c), (c, a))):
-        e = v - u
-        cross = e[0] * (p[1] - u[1]) - e[1] * (p[0] - u[0])
-        out[k] = orient * cross / np.hypot(e[0], e[1])
-    return out
+    out = []
+    for ux, uy, vx, vy in ((ax, ay, bx, by), (bx, by, cx, cy), (cx, cy, ax, ay)):
+        ex, ey = vx - ux, vy - uy
+        cross = ex * (py - uy) - ey * (px - ux)
+        out.append(orient * cross / math.hypot(ex, ey))
+    return (out[0], out[1], out[2])
 
 
 def triangle_margin(point: ArrayLike, triangle: Sequence[ArrayLike]) -> float:
     """Signed distance from ``point`` to the triangle boundary: > 0 inside, < 0 outside."""
-    return float(np.min(edge_distances(point, triangle)))
+    return min(_edge_distances(point, triangle))

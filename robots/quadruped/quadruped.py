@@ -43,7 +43,7 @@ from dedsctl.control.potentials import (
     ConditioningPotential,
     QuadraticPotential,
     SupportMomentPotential,
-    conditioning_values,
+    conditioning_from_manipulability,
 )
 from dedsctl.control.predicates import PredicateValue
 from dedsctl.control.world import Configuration, WorldState
@@ -241,10 +241,12 @@ class QuadrupedBody(Body):
         return self.phi2[i].leg_value(q) if ok else self.s.conditioning.unreachable
 
     def leg_values(self, legs: tuple[int, ...], p_body: Array) -> Array:
-        """:meth:`leg_value` of leg ``legs[k]`` at ``p_body[k]`` for every k, in one pass (same numbers)."""
+        """:meth:`leg_value` of leg ``legs[k]`` at ``p_body[k]`` for every k, in one pass (the same
+        numbers to round-off: the manipulability is taken in closed form)."""
         ls, g = self.legset, self.legset.rows(legs)
         q, ok = ls.ik(legs, p_body)
-        v = conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
+        beta = self.s.conditioning.beta
+        v = conditioning_from_manipulability(ls.manipulability(legs, q), q, g.lower, g.upper, beta)
         return np.where(ok, v, self.s.conditioning.unreachable)
 
     def phi2_of(self, legs: tuple[int, ...], q: Array) -> Array:
@@ -252,7 +254,9 @@ class QuadrupedBody(Body):
         if not legs:
             return np.zeros(0)
         ls, g = self.legset, self.legset.rows(legs)
-        return conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
+        return conditioning_from_manipulability(
+            ls.manipulability(legs, q), q, g.lower, g.upper, self.s.conditioning.beta
+        )
 
     def phi2_sums(
         self, legs: Sequence[int], rel_w: Array, psis: Sequence[float], z: float | None = None
@@ -504,11 +508,13 @@ class TripodContact(Law):
 
     def measured_potential(self, state: WorldState, command: Command) -> float:
         """The quadratic potential of the *measured* foot's remaining swing length."""
+        if self.touched:  # the guarded move has ended the swing: no path left
+            return _QUADRATIC.value([0.0])
         pos, rot = command.body_ref()  # type: ignore[attr-defined]
         foot_w = pos + rot @ state.link_in_base(self.b.feet[self.leg])
         d = np.linalg.norm(self.path_w - foot_w, axis=1)
         k = int(np.argmin(d))
-        remaining = 0.0 if self.touched else self.arclen[-1] - self.arclen[k] + d[k]
+        remaining = self.arclen[-1] - self.arclen[k] + d[k]
         return _QUADRATIC.value([remaining])
 
     @classmethod
