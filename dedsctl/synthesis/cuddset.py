@@ -23,11 +23,11 @@ from dedsctl.synthesis.diagram import DiagramStates
 # (seeds 11, 12, 14, 33, 37: 5.3-13.1 CPU s off, 3.2-4.6 on), the reachable sets outgrowing the order chosen
 # for the constraints.  Each sifting lets a variable wander while the diagram stays within SIFT_MAX_GROWTH of
 # its size; CUDD's 1.2 let single siftings of ~200k live nodes cost 10-15 s (dense-40 seeds 11, 12, 14),
-# 1.1 is slower on four of those five, 1.02 faster on most seeds (dense-40 seeds 1-40: 44.6 CPU s in all against
-# 48.5) but 1.4x slower on the worst (seed 14: 6.0 s against 4.4), so 1.05.  Sifting once to convergence
-# Sifting up to three times (growth 1.2) after round 1's predecessors, then freezing the order, is slower
-# too (52.8 s in all, worst 6.6 s).
-# Measured with the reachability on Q = R v ~Z (fixpoint.py) on a shared machine, CPU seconds.
+# 1.1 is slower on four of those five, 1.02 faster on most seeds (dense-40 seeds 1-40: 44.6 CPU s in
+# all against 48.5) but 1.4x slower on the worst (seed 14: 6.0 s against 4.4), so 1.05.  Sifting up to
+# three times (growth 1.2) after round 1's predecessors, then freezing the order, is slower too (52.8 s
+# in all, worst 6.6 s).  Measured with the reachability on Q = R v ~Z (fixpoint.py) on a shared machine,
+# CPU seconds.
 REORDERING_DEFAULT = True
 SIFT_MAX_GROWTH = 1.05
 _MEMO_LIMIT = 1 << 20  # counted nodes kept between counts (each pins its node)
