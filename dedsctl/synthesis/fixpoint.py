@@ -10,11 +10,11 @@ What keeps it fast on dense specs (the mechanism, not a tuning):
 
 * **Shared quantification.**  ∀(E' ∪ F).S = ∀F.∀E'.S, so the predecessor for effect E is
   quantified from the one already computed for the largest E' ⊂ E with the same outcome
-  restriction; the same for the existential "may reach" sets.
+  restriction; the "may reach" terms likewise, each one relational product from its parent's.
 * **Dominance.**  If E' ⊆ E and g' has a subset of g's guarded laws (and the same outcome
   restriction), g' is enabled wherever g is; the safe step needs only the minimal groups.
-* **Frontiers.**  A state that could not reach R_k cannot reach R_k's old part later, so the
-  reachability step only asks who may end in the states added last.
+* **Don't-cares.**  The reachability only looks at R inside cubes where pre(Z) holds, which lie
+  in Z; it carries R ∨ ¬Z, the smaller diagram on dense specs (:func:`reach_marked`).
 """
 
 from __future__ import annotations
