@@ -33,24 +33,32 @@ PATCH_OUT = -0.0005  # the patch disc's centre, relative to the ball's surface (
 
 def entity_geometry(world: DexterWorld) -> dict[str, Entity]:
     """Per entity: world point, radius, outward normal (None: a sphere), body, link, recent motion (m)."""
-    c = world.client
     ball = world.ids["ball"]
     pos, rot = world.base_pose("ball")
     motion = world.ball_motion()
     normal = rot[:, 0]
     patch_pt = pos + (BALL_RADIUS + PATCH_OUT) * normal
-    wid = world.ids["window"]
-    lo, hi = pb.getAABB(wid, -1, physicsClientId=c)
-    centre = 0.5 * (np.asarray(lo) + np.asarray(hi))
-    ext = np.asarray(hi) - np.asarray(lo)
-    w_radius = math.sqrt(ext[1] * ext[2] / math.pi)  # the disc of the same area
     return {
         "ball": Entity(pos, BALL_RADIUS, None, ball, -1, motion),
         "patch": Entity(patch_pt, PATCH_RADIUS, normal, ball, world.patch_link, motion),
-        "window": Entity(
-            centre - np.array([ext[0] / 2, 0.0, 0.0]), w_radius, np.array([-1.0, 0, 0]), wid, -1
-        ),
+        "window": window_entity(world),
     }
+
+
+def window_entity(world: DexterWorld) -> Entity:
+    """The window: a disc of the same area as its face, facing the robot.  Its model has a fixed base, so
+    it is measured once per world (an AABB query per tick bought nothing)."""
+    cached = getattr(world, "_window_entity", None)
+    if cached is not None:
+        return cached
+    wid = world.ids["window"]
+    lo, hi = pb.getAABB(wid, -1, physicsClientId=world.client)
+    centre = 0.5 * (np.asarray(lo) + np.asarray(hi))
+    ext = np.asarray(hi) - np.asarray(lo)
+    w_radius = math.sqrt(ext[1] * ext[2] / math.pi)  # the disc of the same area
+    entity = Entity(centre - np.array([ext[0] / 2, 0.0, 0.0]), w_radius, np.array([-1.0, 0, 0]), wid, -1)
+    world._window_entity = entity
+    return entity
 
 
 def blobs(world: DexterWorld, stereo: StereoCamera) -> dict[str, tuple[Blob, ...]]:

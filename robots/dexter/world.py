@@ -18,6 +18,7 @@ snapshot per control tick.  What the snapshot holds and how it is measured, and 
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dedsctl.backends.pybullet._pb import pb
-from dedsctl.backends.pybullet.camera import Blob
+from dedsctl.backends.pybullet.camera import Blob, Entity
 from dedsctl.backends.pybullet.scene import Scene
 from dedsctl.control.vision import StereoCamera
 from dedsctl.control.world import Configuration, WorldState
@@ -65,7 +66,10 @@ class DexterWorld(Scene):
             settings.time_step, settings.control_every, gui=gui, solver_iterations=settings.solver_iterations
         )
         self.settings = settings
-        self._trail: deque[tuple[float, Array]] = deque()  # the ball's recent positions (motion cue)
+        self._trail: deque[tuple[float, tuple[float, float, float]]] = deque()  # the ball's recent positions
+        self._motion: tuple[float, float] | None = None  # (time, ball_motion()) of the last evaluation
+        self._stereo: tuple[tuple[float, float], StereoCamera] | None = None  # the last head posture's pair
+        self._window_entity: Entity | None = None  # the fixed window, measured once (sensors.py)
         self._build()
 
     # -- construction -----------------------------------------------------------------------
@@ -92,6 +96,12 @@ class DexterWorld(Scene):
             self.link_index["left_arm"][n] for n in ("panda_leftfinger", "panda_rightfinger")
         ]
         self.patch_link = self.link_index["ball"]["blue_patch"]
+        # one batched joint query per tick: the resources' joints, then the arm's movable joints
+        # calculateJacobian needs (the same joints, read once)
+        self._query = list(dict.fromkeys([*self.joints, *(("left_arm", j) for j in self.movable)]))
+        where = {key: k for k, key in enumerate(self._query)}
+        self._q_rows = np.array([where[key] for key in self.joints])
+        self._movable_rows = np.array([where[("left_arm", j)] for j in self.movable])
         mu = s.friction
         for link in self.finger_links:
             pb.changeDynamics(arm, link, lateralFriction=mu, spinningFriction=0.01, physicsClientId=c)
@@ -104,6 +114,7 @@ class DexterWorld(Scene):
             physicsClientId=c,
         )
         pb.changeDynamics(self.ids["table"], -1, lateralFriction=mu, physicsClientId=c)
+        self.save_pristine()
 
     # -- motor units ------------------------------------------------------------------------
     def home_q(self) -> Array:
@@ -144,7 +155,7 @@ class DexterWorld(Scene):
 
     def after_step(self) -> None:
         pos = pb.getBasePositionAndOrientation(self.ids["ball"], physicsClientId=self.client)[0]
-        self._trail.append((self.time, np.asarray(pos)))
+        self._trail.append((self.time, tuple(pos)))  # tuples: math.dist over ~30 of them beats numpy
         while self._trail and self._trail[0][0] < self.time - self.settings.motion_window:
             self._trail.popleft()
 
@@ -156,14 +167,19 @@ class DexterWorld(Scene):
         """
         if not self._trail:
             return 0.0
+        if self._motion is not None and self._motion[0] == self.time:
+            return self._motion[1]  # the trail changes only when the world steps (or is cleared)
         now = self._trail[-1][1]
-        return float(max(np.linalg.norm(p - now) for _, p in self._trail))
+        motion = max(math.dist(p, now) for _, p in self._trail)
+        self._motion = (self.time, motion)
+        return motion
 
     def reset_robot(self, q: Array, seed: int | None = None) -> None:
         """Teleport every resource (and the idle right arm, to home) to ``q`` at rest; time restarts."""
         c = self.client
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+        self.restore_pristine()  # no history: contact caches and the ball start as after loading
         for (body, j), qj in zip(self.joints, q, strict=True):
             pb.resetJointState(self.ids[body], j, float(qj), 0.0, physicsClientId=c)
         right = self.ids["right_arm"]
@@ -174,6 +190,7 @@ class DexterWorld(Scene):
         self.apply_joint_references(q)
         self.time = 0.0
         self._trail.clear()
+        self._motion = None
 
     def reset(self, configuration: Configuration) -> None:
         """The runtime's reset: every resource to ``configuration.q`` at rest (the torso never moves)."""
@@ -184,6 +201,7 @@ class DexterWorld(Scene):
         """Put the ball at ``pos`` at rest (released)."""
         self.place("ball", pos, rpy)
         self._trail.clear()
+        self._motion = None
 
     def hold_ball(self, pos: Array, rpy: Array = (0.0, 0.0, 0.0), max_force: float = 30.0) -> None:
         """The experimenter's hand: a constraint pulling the ball to ``pos``/``rpy`` (with bounded force)."""
@@ -201,7 +219,11 @@ class DexterWorld(Scene):
         return self.joint_positions(self.joints)
 
     def stereo(self, q_head: Array) -> StereoCamera:
-        return self.settings.head.stereo(q_head)
+        """The analytic pair at head posture ``q_head`` (the last one is kept: a held head is common)."""
+        key = (float(q_head[0]), float(q_head[1]))
+        if self._stereo is None or self._stereo[0] != key:
+            self._stereo = (key, self.settings.head.stereo(q_head))
+        return self._stereo[1]
 
     def camera_link_poses(self) -> list[tuple[Array, Array]]:
         """The simulated optical frames (position, rotation) of the left and right camera links."""
@@ -216,10 +238,11 @@ class DexterWorld(Scene):
 
     def snapshot(self) -> DexterState:
         c = self.client
-        q = self.q_measured()
+        pos = self.joint_positions(self._query)
+        q = pos[self._q_rows]
         arm = self.ids["left_arm"]
         hand = pb.getLinkState(arm, self.hand_link, computeForwardKinematics=1, physicsClientId=c)
-        q9 = [pb.getJointState(arm, j, physicsClientId=c)[0] for j in self.movable]
+        q9 = [float(v) for v in pos[self._movable_rows]]
         lin, ang = pb.calculateJacobian(
             arm, self.hand_link, [0.0, 0.0, 0.0], q9, [0.0] * 9, [0.0] * 9, physicsClientId=c
         )

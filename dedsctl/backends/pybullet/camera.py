@@ -61,12 +61,21 @@ def blobs(
     rng: np.random.Generator,
 ) -> dict[str, tuple[Blob, ...]]:
     """Per feature (``entities``, ``min_area``, ``min_motion``, ``min_facing``): the blobs of its entities."""
-    f = stereo.intrinsics.f
+    intr = stereo.intrinsics
+    f, centre = intr.f, intr.center
     seen: dict[str, tuple[Array, float] | None] = {}
+    images: dict[str, Array] = {}  # each seen entity's (u_l, v_l, u_r, v_r), noise-free
     rays_from, rays_to, owners = [], [], []
     for name, e in entities.items():
-        depths = stereo.depths(e.point)
-        if np.any(depths <= near) or not stereo.in_view(e.point):
+        # each camera frame once: depth, projection and the on-image test from the same p_cam
+        # (the operations of StereoCamera.depths / project / in_view, in the same order)
+        cams = [pose.rotation.T @ (e.point - pose.position) for pose in stereo.poses]
+        depths = np.array([p[2] for p in cams])
+        if np.any(depths <= near) or np.any(depths <= 1e-6):
+            seen[name] = None
+            continue
+        u = np.concatenate([f * p[:2] / p[2] + centre for p in cams])
+        if not (intr.contains(u[:2]) and intr.contains(u[2:])):
             seen[name] = None
             continue
         areas = []
@@ -81,6 +90,7 @@ def blobs(
             rays_to.append(e.point + 0.005 * ray / np.linalg.norm(ray))
             owners.append(name)
         seen[name] = (e.point, min(areas))
+        images[name] = u
     if rays_from:
         hits = pb.rayTestBatch(
             [list(p) for p in rays_from], [list(p) for p in rays_to], physicsClientId=client
@@ -101,7 +111,7 @@ def blobs(
                 ray = 0.5 * (stereo.left.position + stereo.right.position) - got[0]
                 if float(normal @ ray / np.linalg.norm(ray)) < feat.min_facing:
                     continue
-            u = stereo.project(got[0]) + rng.normal(0.0, pixel_noise, 4)
+            u = images[ent] + rng.normal(0.0, pixel_noise, 4)
             found.append(Blob(ent, got[0], u, got[1]))
         out[fname] = tuple(found)
     return out

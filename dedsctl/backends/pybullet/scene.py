@@ -37,6 +37,7 @@ class Scene:
         self.joint_index: dict[str, dict[str, int]] = {}
         self.link_index: dict[str, dict[str, int]] = {}
         self._grips: dict[str, int] = {}  # model -> the constraint holding it
+        self._pristine: int | None = None  # the saved state every episode starts from (save_pristine)
         c = self.client
         pb.resetSimulation(physicsClientId=c)
         pb.setGravity(0, 0, -9.81, physicsClientId=c)
@@ -61,9 +62,26 @@ class Scene:
         return uid
 
     def joint_positions(self, joints: Sequence[tuple[str, int]]) -> Array:
-        """Measured positions of (model, joint index) pairs."""
+        """Measured positions of (model, joint index) pairs (one batched query per model)."""
+        return self.joint_states(joints)[0]
+
+    def joint_states(self, joints: Sequence[tuple[str, int]]) -> tuple[Array, Array]:
+        """Measured positions and velocities of (model, joint index) pairs, in their order.
+
+        One ``getJointStates`` per model rather than one call per joint: the per-tick snapshot
+        reads a dozen joints, and each binding call costs about as much as the numbers it returns.
+        """
         c = self.client
-        return np.array([pb.getJointState(self.ids[m], j, physicsClientId=c)[0] for m, j in joints])
+        by_model: dict[str, list[int]] = {}
+        for m, j in joints:
+            by_model.setdefault(m, []).append(j)
+        got: dict[tuple[str, int], tuple[float, float]] = {}
+        for m, idx in by_model.items():
+            for j, st in zip(idx, pb.getJointStates(self.ids[m], idx, physicsClientId=c), strict=True):
+                got[(m, j)] = (st[0], st[1])
+        pos = np.array([got[key][0] for key in joints])
+        vel = np.array([got[key][1] for key in joints])
+        return pos, vel
 
     def link_pose(self, model: str, link: str) -> tuple[Array, Array]:
         """World position and rotation matrix of a named link (its URDF frame)."""
@@ -78,6 +96,21 @@ class Scene:
     def base_pose(self, model: str) -> tuple[Array, Array]:
         pos, orn = pb.getBasePositionAndOrientation(self.ids[model], physicsClientId=self.client)
         return np.asarray(pos), np.asarray(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+
+    # -- episodes start from one state --------------------------------------------------------
+    def save_pristine(self) -> None:
+        """Remember the simulator's state now (every model loaded, nothing stepped yet)."""
+        self._pristine = pb.saveState(physicsClientId=self.client)
+
+    def restore_pristine(self) -> None:
+        """Back to the saved state: every grip released, positions, velocities *and* the contact
+        solver's warm-start cache restored, so an episode does not depend on the episodes before it
+        (teleporting joints alone leaves the cache, ≈ 0.2 mm of history in a grasp) -- what lets
+        episodes run in any process, in any order, with the same result."""
+        for model in list(self._grips):
+            self.release(model)
+        if self._pristine is not None:
+            pb.restoreState(stateId=self._pristine, physicsClientId=self.client)
 
     # -- time -------------------------------------------------------------------------------
     def step(self, n: int) -> None:
