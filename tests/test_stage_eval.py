@@ -48,7 +48,10 @@ def test_the_three_policies_play_the_same_achievable_fresh_seeds():
     probe, played = seeds_played[:drawn], seeds_played[drawn:]
     achievable = [s for s in probe if s % 3]
     assert len(achievable) == 6 and probe[-1] % 3  # drawn until 6 achievable ones
-    assert played == achievable * 3  # greedy, reference, random: the same episodes
+    # greedy and random play the same episodes; the reference chooses TRACK in XX as the greedy policy
+    # does and stops where it stops, so each of its episodes is provably the greedy one: taken, not replayed
+    assert played == achievable * 2
+    assert out["reference_eval"]["shared_with_greedy"] == 6
     assert not set(probe) & set(training)
     for name in ("greedy_eval", "reference_eval", "random_eval"):
         assert out[name]["episodes"] == 6 and out[name]["drawn"] == drawn
@@ -57,7 +60,7 @@ def test_the_three_policies_play_the_same_achievable_fresh_seeds():
     assert out["reference_eval"]["success_rate"] == 1.0 and out["reference_eval"]["mean_actions"] == 1.0
     # random: a saccade first costs one more action; its mean lies between 1 and the cap
     assert 1.0 <= out["random_eval"]["mean_actions"] <= 4.0
-    assert out["random_eval"]["success_rate"] == 1.0
+    assert out["random_eval"]["success_rate"] >= 0.5  # fails only where it saccades to the cap (1/16)
 
 
 def test_an_unseen_state_takes_the_counted_fallback_and_a_bad_policy_fails():
@@ -67,8 +70,23 @@ def test_an_unseen_state_takes_the_counted_fallback_and_a_bad_policy_fails():
     g = out["greedy_eval"]
     assert g["success_rate"] == 0.0 and g["mean_actions"] == 4.0  # saccades to the cap, never tracks
     assert g["fallbacks"] == 0
+    assert out["reference_eval"]["shared_with_greedy"] == 0  # it chose otherwise: the reference is played
+    assert out["reference_eval"]["success_rate"] == 1.0
     out = ev.evaluate_stage(FakeSession(), toy_stage(), {}, None, 1, ev.EvalSettings(episodes=4))
     assert out["greedy_eval"]["fallbacks"] >= 4  # every first state unseen
+
+
+@pytest.mark.parametrize("greedy", [{"XX": TRACK}, {"XX": SACCADE, "1X": TRACK}, {}])
+def test_sharing_reference_episodes_changes_no_figure(greedy):
+    def run(share: bool) -> dict:
+        out = ev.evaluate_stage(FakeSession(), toy_stage(), greedy, None, 3,
+                                ev.EvalSettings(episodes=5, share_reference=share))
+        for v in out.values():
+            for k in ("wall_seconds", "eval_wall_seconds", "shared_with_greedy"):
+                v.pop(k, None)
+        return out
+
+    assert run(True) == run(False)
 
 
 def test_random_draws_only_enabled_actions():

@@ -70,17 +70,33 @@ class EpisodicSession:
         self.outcomes: dict[str, P] = {}
         self.features: dict[str, str] = {}
         self.sim_steps = 0
+        self._draws_first = False  # a reset has shown that the experimenter's draw is its first use of rng
 
     # -- episodes ---------------------------------------------------------------------------
     def reset(self, seed: int) -> Presentation:
         rng = np.random.default_rng(seed)
         self.world.rng = np.random.default_rng(seed + 1_000_003)
+        fresh = rng.bit_generator.state
         self.runtime.reset(rng)
+        self._draws_first = rng.bit_generator.state == fresh  # the robot's reset drew nothing from rng
         presentation = self.experimenter.begin(self.world, rng)
         self.world.step(int(self.present_settle / self.world.time_step))
         self.outcomes = {}
         self.features = {}
         return presentation
+
+    def preview(self, seed: int) -> Presentation | None:
+        """What ``reset(seed)`` will present, without touching the world (None: cannot tell yet).
+
+        The experimenter's ``draw(rng, world)`` is the seeded choice its ``begin`` makes first; it is
+        what ``reset(seed)`` presents when nothing used the episode's generator before it, which a
+        reset checks (the generator's state is unchanged by the robot's own reset) -- so evaluation
+        finds its achievable seeds without simulating the rest."""
+        draw = getattr(self.experimenter, "draw", None)
+        if draw is None or not self._draws_first:
+            return None
+        result: Presentation = draw(np.random.default_rng(seed), self.world)
+        return result
 
     def observe(self, predicates: Sequence[PredicateBinding]) -> dict[str, str]:
         state = self.world.snapshot()

@@ -1,6 +1,6 @@
 """``dedsctl curriculum``: learn the stages of a curriculum in order, each using the programs before it.
 
-    dedsctl curriculum robots/dexter/curriculum.yaml --out DIR [--seed S] [--trials K --jobs J]
+    dedsctl curriculum robots/dexter/curriculum.yaml --out DIR [--seed S] [--trials K] [--jobs J]
                        [--episodes N] [--eval-episodes N] [--no-figures] [--force]
 
 stdout carries the stages x trials table and then the directory; progress goes to stderr.
@@ -19,12 +19,23 @@ from dedsctl.cli.options import json_option, seed_option
 from dedsctl.errors import UserError
 
 
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask where the platform has one)."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
 @main.command("curriculum")
 @click.argument("curriculum_file", type=click.Path(dir_okay=False))
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="the curriculum's directory")
 @seed_option
 @click.option("--trials", type=int, default=1, show_default=True, help="independent trials (seeds S, S+1, …)")
-@click.option("--jobs", type=int, default=1, show_default=True, help="trials run in parallel processes")
+@click.option("--jobs", type=int, default=None,
+              help="processes: over the trials, or over one trial's evaluation episodes [the usable CPUs]")
 @click.option("--episodes", type=click.IntRange(min=1), help="training episodes of every stage [the file's]")
 @click.option("--eval-episodes", type=click.IntRange(min=1),
               help="achievable evaluation episodes per policy and stage [the file's, 50]")
@@ -38,6 +49,8 @@ def curriculum(**opts: Any) -> None:
     from dedsctl.learning.curriculum import run_curriculum
     from dedsctl.outdir import check_claim
 
+    if opts["jobs"] is None:
+        opts["jobs"] = usable_cpus()
     if opts["trials"] < 1 or opts["jobs"] < 1:
         raise UserError("--trials and --jobs must be at least 1")
     check_claim(opts["out"], "curriculum", opts["force"])

@@ -289,7 +289,7 @@ def _learn_stage(opts: dict[str, Any]) -> None:
     cfg = StageConfig(robot=robot, spec=str(opts["spec"]), out=str(out), task=task,
                       episodes=opts["episodes"] or 25, seed=opts["seed"], programs=tuple(programs),
                       eval_episodes=opts["eval_episodes"], force=opts["force"],
-                      figures=opts["gif_actions"] > 0, learning=learning)
+                      figures=opts["gif_actions"] > 0, learning=learning, eval_jobs=opts["jobs"])
     quiet = opts["quiet"]
     metrics = run_stage(cfg, (lambda s: None) if quiet else (lambda s: click.echo(s, err=True)))
     for w in metrics.get("warnings", []):

@@ -140,6 +140,7 @@ class CurriculumTrial:
     episodes: int | None = None  # --episodes: every stage's, overriding the file
     eval_episodes: int | None = None
     figures: bool = True
+    eval_jobs: int = 1  # worker processes for each stage's evaluation episodes
 
 
 def run_curriculum_trial(t: CurriculumTrial, progress: Callable[[str], None] = lambda s: None
@@ -155,7 +156,7 @@ def run_curriculum_trial(t: CurriculumTrial, progress: Callable[[str], None] = l
         cfg = StageConfig(
             robot=cur.robot, spec=st.spec, out=str(run), task=st.task, episodes=t.episodes or st.episodes,
             seed=t.seed, programs=tuple(sorted(learned.items())),
-            eval_episodes=t.eval_episodes or cur.eval_episodes, figures=t.figures,
+            eval_episodes=t.eval_episodes or cur.eval_episodes, figures=t.figures, eval_jobs=t.eval_jobs,
         )
         m = run_stage(cfg, lambda s, st=st: progress(f"trial {t.index} stage {st.number} {st.name}: {s}"))
         learned[st.name] = str(run)
@@ -262,15 +263,19 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
                    force: bool, eval_episodes: int | None = None, figures: bool = True,
                    progress: Callable[[str], None] = lambda s: None,
                    on_done: Callable[[trials.TrialOutcome], None] = lambda o: None) -> CurriculumResult:
-    """Claim ``out`` (a curriculum directory), run the trials, write summary.json and table.md."""
+    """Claim ``out`` (a curriculum directory), run the trials, write summary.json and table.md.
+
+    ``jobs`` processes: over the trials when there are several, else over one trial's evaluation
+    episodes (training is sequential; the evaluation's results do not depend on ``jobs``)."""
     cur = load_curriculum(path)  # every problem of the file before anything is created
     parent = Path(out)
     rundir.claim_new(parent, "curriculum", force)
     try:
         t0 = time.perf_counter()
+        eval_jobs = jobs if n_trials == 1 else 1  # the trials' processes already use the cores
         queued = [
             CurriculumTrial(i, seed + i, str(parent / f"trial-{i:02d}") if n_trials > 1 else str(parent),
-                            str(Path(path).resolve()), episodes, eval_episodes, figures)
+                            str(Path(path).resolve()), episodes, eval_episodes, figures, eval_jobs)
             for i in range(n_trials)
         ]
         rundir.atomic_write_json(parent / "config.json", {
@@ -279,7 +284,7 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
             "eval_episodes": eval_episodes or cur.eval_episodes, "figures": figures,
             "stages": [vars(s) for s in cur.stages], "versions": rundir.versions(),
         })
-        if n_trials == 1 and jobs == 1:  # in this process: progress lines and Ctrl-C as usual
+        if n_trials == 1:  # in this process: progress lines and Ctrl-C as usual
             one = queued[0]
             outcomes = [trials._outcome(one, lambda: run_curriculum_trial(one, progress))]  # type: ignore[arg-type]
             on_done(outcomes[0])

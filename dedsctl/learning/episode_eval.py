@@ -15,10 +15,24 @@ Each gives ``{episodes, success_rate, mean_actions}`` plus the counts behind the
 safety violations, reaches to the distractor, fallbacks).  The episodes are played by the one
 episode loop of :func:`dedsctl.backends.episodes.play_episode`, so evaluation and
 ``dedsctl simulate`` act, observe and judge safety identically.
+
+Every episode is a pure function of (policy, its index k, its seed): the session starts each one
+from the same simulator state (:meth:`Scene.restore_pristine`), the presentation and the sensor
+noise are seeded by the episode's seed, and the greedy and random choosers take a generator of
+their own per episode (``SeedSequence((run seed, stream, k))``).  So the episodes can be played in
+any order and in any process: with ``jobs`` > 1 they are spread over worker processes
+(:mod:`dedsctl.learning.episode_pool`), each with its own session opened from the same recipe, and
+the figures are the serial run's (tested).  A reference episode is not played when it is provably
+the greedy episode of the same seed: the greedy episode chose, in every state it visited, the
+action the reference program chooses there and ended where the reference would end too, so the
+deterministic simulation would repeat it step for step (``reference_eval.shared_with_greedy``).
+Which seeds are achievable is read from the experimenter's draw without physics where the session
+can preview it (:meth:`EpisodicSession.preview`).
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -28,6 +42,9 @@ import numpy as np
 
 EVAL_SEED_BASE = 1_000_000_000  # evaluation seeds: EVAL_SEED_BASE + run seed * 100_000 + k
 FALLBACK = "uniform over the actions the supervisor enables (seeded), counted as fallbacks"
+GREEDY_STREAM, RANDOM_STREAM = 7_000_001, 7_000_002  # the choosers' generator streams
+POLICIES = ("greedy", "reference", "random")
+MAX_TABLE_CODES = 4**8  # a supervisor is tabulated for worker processes up to this many states
 
 
 class Session(Protocol):
@@ -41,6 +58,8 @@ class EvalSettings:
     episodes: int = 50  # achievable episodes per policy
     max_draws: int = 2000  # seeds tried at most to find them
     cap: int | None = None  # actions per episode (None: the stage program's cap, 20)
+    jobs: int = 1  # worker processes playing the episodes (1: in this process)
+    share_reference: bool = True  # reuse a greedy episode the reference provably repeats
 
 
 class Enabled:
@@ -49,21 +68,58 @@ class Enabled:
     def __init__(self, actions: Sequence[str], predicates: Sequence[str], supervisor: Any = None) -> None:
         self.actions, self.predicates, self.supervisor = list(actions), list(predicates), supervisor
 
+    def code(self, state: Mapping[str, str]) -> str:
+        return "".join(state[p] for p in self.predicates)
+
     def __call__(self, state: Mapping[str, str]) -> list[str]:
         if self.supervisor is None:
             return list(self.actions)
-        code = "".join(state[p] for p in self.predicates)
+        code = self.code(state)
         basis = self.supervisor.basis
         return [a for a in self.actions if self.supervisor.is_enabled(code, basis.find(a))]
+
+
+@dataclass(frozen=True)
+class EnabledTable:
+    """:class:`Enabled` tabulated over every four-valued state, with the unsafe states (plain data: it
+    pickles to a worker process, where the supervisor object need not go)."""
+
+    actions: tuple[str, ...]
+    predicates: tuple[str, ...]
+    table: dict[str, tuple[str, ...]]
+    unsafe: frozenset[str] = frozenset()  # the states a step must not enter
+
+    @classmethod
+    def of(cls, enabled: Enabled, is_unsafe: Callable[[str], bool] | None = None) -> EnabledTable:
+        codes = ["".join(c) for c in itertools.product("X-01", repeat=len(enabled.predicates))]
+        table = {c: tuple(enabled(dict(zip(enabled.predicates, c, strict=True)))) for c in codes}
+        unsafe = frozenset(c for c in codes if is_unsafe is not None and is_unsafe(c))
+        return cls(tuple(enabled.actions), tuple(enabled.predicates), table, unsafe)
+
+    def code(self, state: Mapping[str, str]) -> str:
+        return "".join(state[p] for p in self.predicates)
+
+    def __call__(self, state: Mapping[str, str]) -> list[str]:
+        return list(self.table[self.code(state)])
+
+    def is_unsafe(self, code: str) -> bool:
+        return code in self.unsafe
+
+
+def episode_rng(run_seed: int, stream: int, k: int) -> np.random.Generator:
+    """Episode ``k``'s own generator of a chooser: independent of which episodes ran before."""
+    return np.random.default_rng(np.random.SeedSequence((int(run_seed), int(stream), int(k))))
 
 
 class GreedyChooser:
     """A frozen state -> action policy; an unseen state (or a disabled choice) takes the fallback."""
 
-    def __init__(self, policy: Mapping[str, str], enabled: Enabled, seed: int) -> None:
+    def __init__(
+        self, policy: Mapping[str, str], enabled: Enabled | EnabledTable, seed: int | np.random.Generator
+    ) -> None:
         self.policy = dict(policy)
         self.enabled = enabled
-        self.rng = np.random.default_rng(seed)
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.fallbacks = 0
 
     def __call__(self, state: dict[str, str]) -> tuple[str | None, str]:
@@ -81,9 +137,9 @@ class GreedyChooser:
 class RandomChooser:
     """Uniform over the enabled actions, seeded."""
 
-    def __init__(self, enabled: Enabled, seed: int) -> None:
+    def __init__(self, enabled: Enabled | EnabledTable, seed: int | np.random.Generator) -> None:
         self.enabled = enabled
-        self.rng = np.random.default_rng(seed)
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
     def __call__(self, state: dict[str, str]) -> tuple[str | None, str]:
         allowed = self.enabled(state)
@@ -102,47 +158,117 @@ def eval_seeds(run_seed: int, exclude: Iterable[int] = ()) -> Iterable[int]:
 
 
 def achievable_seeds(session: Session, seeds: Iterable[int], n: int, max_draws: int) -> tuple[list[int], int]:
-    """The first ``n`` seeds whose presentation makes the goal achievable, and how many were drawn."""
+    """The first ``n`` seeds whose presentation makes the goal achievable, and how many were drawn.
+
+    Where the session can preview a seed's presentation (the experimenter's seeded draw, exactly what
+    its reset would present) no physics is run; otherwise the seed is reset."""
     found: list[int] = []
     drawn = 0
+    preview = getattr(session, "preview", None)
     for s in seeds:
         if len(found) >= n or drawn >= max_draws:
             break
         drawn += 1
-        if session.reset(s).achievable:
+        shown = preview(s) if preview is not None else None
+        if shown is None:
+            shown = session.reset(s)
+        if shown.achievable:
             found.append(s)
     return found, drawn
 
 
-Player = Callable[[Any, Callable[[dict[str, str]], tuple[str | None, str]], int], Any]
+@dataclass(frozen=True)
+class EvalContext:
+    """What playing one evaluation episode needs besides the session (plain data: it pickles)."""
+
+    stage: Any  # the episodes code's Stage: its program is the reference
+    greedy: dict[str, str]
+    enabled: Enabled | EnabledTable
+    run_seed: int
+    cap: int
+    is_unsafe: Callable[[str], bool] | None = None
 
 
-def evaluate(
-    session: Session,
-    seeds: Sequence[int],
-    chooser: Callable[[dict[str, str]], tuple[str | None, str]],
-    play: Player,
-    goal: str,
-) -> dict[str, Any]:
-    """Play one episode per seed under ``chooser``; ``play(session, chooser, k)`` returns its outcome."""
-    successes = actions = violations = distractor = 0
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One evaluation episode: how it ended, its greedy fallbacks, its trace and its wall time."""
+
+    policy: str
+    k: int
+    success: bool
+    actions: int
+    safety_violations: int
+    distractor_reaches: int
+    fallbacks: int
+    trace: tuple[tuple[str, str], ...]  # (state code, action) per step
+    final: str  # the last state's code
+    ended_by_chooser: bool  # the chooser had no action (not the goal, not the cap)
+    wall: float
+    measured: tuple[float, ...] = ()  # the joints and the ball's position at the end (equality checks)
+    shared: bool = False  # a reference episode taken from the greedy one it provably repeats
+
+
+def play_task(session: Any, ctx: EvalContext, policy: str, k: int, seed: int) -> EpisodeResult:
+    """Reset ``session`` to ``seed`` and play episode ``k`` of ``policy``: the same in every process."""
+    from dedsctl.backends.episodes import play_episode
+
+    prog = ctx.stage.program
     t0 = time.perf_counter()
-    for k, s in enumerate(seeds):
-        session.reset(s)
-        out = play(session, chooser, k)
-        successes += out.state[goal] == "1"
-        actions += out.actions
-        violations += out.safety_violations
-        distractor += out.distractor_reaches
-    n = len(seeds)
+    session.reset(seed)
+    chooser: Any
+    if policy == "greedy":
+        chooser = GreedyChooser(ctx.greedy, ctx.enabled, episode_rng(ctx.run_seed, GREEDY_STREAM, k))
+    elif policy == "random":
+        chooser = RandomChooser(ctx.enabled, episode_rng(ctx.run_seed, RANDOM_STREAM, k))
+    else:
+        def chooser(state: dict[str, str]) -> tuple[str | None, str]:
+            return prog.choose(state), "policy"
+    trace = []
+    gen = play_episode(session, ctx.stage, chooser, k, ctx.cap, ctx.is_unsafe)
+    while True:
+        try:
+            rec = next(gen)
+        except StopIteration as stop:
+            out = stop.value
+            break
+        trace.append((rec["state"], rec["action"]))
+    final = "".join(out.state[b.name] for b in prog.state)
+    success = out.state[prog.goal] == "1"
+    snap = session.world.snapshot()
+    measured = tuple(float(v) for v in (*getattr(snap, "q", ()), *getattr(snap, "ball_pos", ())))
+    return EpisodeResult(
+        policy, k, success, out.actions, out.safety_violations, out.distractor_reaches,
+        getattr(chooser, "fallbacks", 0), tuple(trace), final,
+        not success and out.actions < ctx.cap, time.perf_counter() - t0, measured,
+    )
+
+
+def reference_repeats(ctx: EvalContext, greedy: EpisodeResult) -> bool:
+    """Whether the reference program would play ``greedy``'s episode step for step: it chooses the
+    greedy's action in every state the episode visited and stops where the episode stopped."""
+    prog = ctx.stage.program
+    names = [b.name for b in prog.state]
+
+    def choice(code: str) -> str | None:
+        return prog.choose(dict(zip(names, code, strict=True)))
+
+    if any(choice(code) != action for code, action in greedy.trace):
+        return False
+    return not greedy.ended_by_chooser or choice(greedy.final) is None
+
+
+def summarise(results: Sequence[EpisodeResult]) -> dict[str, Any]:
+    n = len(results)
+    successes = sum(r.success for r in results)
+    actions = sum(r.actions for r in results)
     return {
         "episodes": n,
         "success_rate": round(successes / n, 4) if n else None,
         "mean_actions": round(actions / n, 3) if n else None,
         "successes": successes,
-        "safety_violations": violations,
-        "distractor_reaches": distractor,
-        "wall_seconds": round(time.perf_counter() - t0, 2),
+        "safety_violations": sum(r.safety_violations for r in results),
+        "distractor_reaches": sum(r.distractor_reaches for r in results),
+        "wall_seconds": round(sum(r.wall for r in results), 2),  # episode time summed over the processes
     }
 
 
@@ -155,43 +281,43 @@ def evaluate_stage(
     settings: EvalSettings = EvalSettings(),
     exclude_seeds: Iterable[int] = (),
     is_unsafe: Callable[[str], bool] | None = None,
+    opener: Callable[[], Any] | None = None,
 ) -> dict[str, dict[str, Any]]:
     """``greedy_eval``, ``reference_eval`` and ``random_eval`` of a stage over the same episodes.
 
     ``stage`` is the episodes code's Stage (its program: predicates, actions, goal, cap); the
-    reference is that program itself.
+    reference is that program itself.  ``opener`` (picklable, e.g. a
+    :class:`~dedsctl.learning.episode_pool.SessionRecipe`) opens a session like ``session`` in a
+    worker process; without it, or with ``settings.jobs`` 1, every episode is played in ``session``.
     """
-    from dedsctl.backends.episodes import play_episode
+    from dedsctl.learning import episode_pool
 
     prog = stage.program
     cap = settings.cap or prog.cap
+    t0 = time.perf_counter()
     seeds, drawn = achievable_seeds(
         session, eval_seeds(run_seed, exclude_seeds), settings.episodes, settings.max_draws
     )
-    enabled = Enabled(prog.actions, [b.name for b in prog.state], supervisor)
-
-    def play(sess: Any, chooser: Any, k: int) -> Any:
-        gen = play_episode(sess, stage, chooser, k, cap, is_unsafe)
-        while True:
-            try:
-                next(gen)
-            except StopIteration as stop:
-                return stop.value
-
-    def reference(state: dict[str, str]) -> tuple[str | None, str]:
-        return prog.choose(state), "policy"
-
-    greedy_chooser = GreedyChooser(greedy, enabled, run_seed + 7_000_001)
-    out = {
-        "greedy_eval": evaluate(session, seeds, greedy_chooser, play, prog.goal),
-        "reference_eval": evaluate(session, seeds, reference, play, prog.goal),
-        "random_eval": evaluate(
-            session, seeds, RandomChooser(enabled, run_seed + 7_000_002), play, prog.goal
-        ),
-    }
-    out["greedy_eval"]["fallbacks"] = greedy_chooser.fallbacks
+    names = [b.name for b in prog.state]
+    enabled: Enabled | EnabledTable = Enabled(prog.actions, names, supervisor)
+    jobs = settings.jobs if opener is not None and 4 ** len(names) <= MAX_TABLE_CODES else 1
+    if jobs > 1:  # plain data for the workers: the supervisor's answers tabulated once
+        table = EnabledTable.of(enabled, is_unsafe)
+        enabled, is_unsafe = table, table.is_unsafe
+    ctx = EvalContext(stage, dict(greedy), enabled, run_seed, cap, is_unsafe)
+    share = (lambda g: reference_repeats(ctx, g)) if settings.share_reference else (lambda g: False)
+    results = episode_pool.play_all(session, ctx, seeds, share, jobs, opener)
+    out = {}
+    for policy in POLICIES:
+        mine = sorted((r for r in results if r.policy == policy), key=lambda r: r.k)
+        out[f"{policy}_eval"] = summarise(mine)
+    out["greedy_eval"]["fallbacks"] = sum(r.fallbacks for r in results if r.policy == "greedy")
     out["greedy_eval"]["fallback"] = FALLBACK
+    out["reference_eval"]["shared_with_greedy"] = sum(r.shared for r in results if r.policy == "reference")
+    wall = round(time.perf_counter() - t0, 2)
     for v in out.values():
         v["drawn"] = drawn
         v["seeds"] = [seeds[0], seeds[-1]] if seeds else []
+        v["jobs"] = jobs
+        v["eval_wall_seconds"] = wall
     return out

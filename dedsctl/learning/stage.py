@@ -55,6 +55,7 @@ class StageConfig:
     eval_episodes: int = 50
     force: bool = False
     figures: bool = True  # the camera snapshot and the GIF need rendering (seconds)
+    eval_jobs: int = 1  # worker processes playing the evaluation episodes (same results as 1)
     learning: dict[str, Any] = field(default_factory=dict)  # EpisodicSettings fields beyond episodes
 
 
@@ -262,11 +263,17 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     write_program(out / PROGRAM, prep.learning, result)
     progress(f"evaluating over {cfg.eval_episodes} achievable episodes (greedy, reference, random)")
     t_eval = time.perf_counter()
+    from dedsctl.learning.episode_pool import SessionRecipe
+
+    weights = getattr(session.body, "saccade_weights", None) if posture is not None else None
+    opener = SessionRecipe(prep.robot_yaml, stage.number, prep.programs,
+                           None if weights is None else tuple(float(w) for w in weights))
     evals = evaluate_stage(
         session, stage, result.greedy, prep.supervisor, cfg.seed,
-        EvalSettings(episodes=cfg.eval_episodes, cap=settings.cap),  # the level's cap, as in training
+        EvalSettings(episodes=cfg.eval_episodes, cap=settings.cap, jobs=cfg.eval_jobs),  # training's cap
         exclude_seeds=[e.seed for e in episodes],
         is_unsafe=lambda code: not prep.supervisor.is_admissible(code),
+        opener=opener,
     )
     eval_seconds = time.perf_counter() - t_eval
     start = "X" * len(names)

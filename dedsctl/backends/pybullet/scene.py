@@ -103,14 +103,17 @@ class Scene:
         self._pristine = pb.saveState(physicsClientId=self.client)
 
     def restore_pristine(self) -> None:
-        """Back to the saved state: every grip released, positions, velocities *and* the contact
-        solver's warm-start cache restored, so an episode does not depend on the episodes before it
-        (teleporting joints alone leaves the cache, ≈ 0.2 mm of history in a grasp) -- what lets
-        episodes run in any process, in any order, with the same result."""
+        """Back to the saved state: every grip released, positions, velocities and the contact caches
+        restored and the contact pairs made since dropped.  Teleporting joints alone left ≈ 0.2 mm of
+        history in a grasp; what remains (joint motors' last impulses, float32 link caches: ≈ 1e-5 rad
+        after an action) is why evaluation plays each episode in a fork of an unstepped session
+        (dedsctl/learning/episode_pool.py)."""
+        c = self.client
         for model in list(self._grips):
             self.release(model)
         if self._pristine is not None:
-            pb.restoreState(stateId=self._pristine, physicsClientId=self.client)
+            pb.restoreState(stateId=self._pristine, physicsClientId=c)
+            pb.performCollisionDetection(physicsClientId=c)
 
     # -- time -------------------------------------------------------------------------------
     def step(self, n: int) -> None:
