@@ -207,8 +207,9 @@ def test_choose_only_returns_enabled_actions(row, enabled, epsilon, seed):
         assert q["s"][a] == max(q["s"][b] for b in enabled)
 
 
-def test_greedy_policy_breaks_ties_by_row_order():
-    assert greedy_policy({"XX": {A: 0.0, B: 0.0}, "1X": {A: 0.1, B: 0.3}, "11": {}}) == {"XX": A, "1X": B}
+def test_greedy_policy_breaks_ties_by_row_order_and_has_no_action_where_the_value_is_flat():
+    q = {"XX": {A: 0.0, B: 0.0}, "1X": {A: 0.1, B: 0.3}, "10": {A: 0.2, B: 0.2}, "11": {}}
+    assert greedy_policy(q) == {"1X": B, "10": A}
 
 
 def test_the_cap_ends_an_episode_and_bootstraps():

@@ -142,16 +142,15 @@ def test_indirect_laws_are_never_paid():
     assert events(STAGE3, "1XX", "11X", cond) == []
 
 
-def test_stage2_see_then_grasp_pays_1_2_3_on_the_same_entity():
+def test_stage2_see_then_grasp_pays_1_then_2_on_the_same_entity():
     cat = Catalogs()
     got = pay_events(cat, events(STAGE2, ALL_X, "1XX", saccade_track("ball")))
     assert [(p.event.configuration, p.event.depth, p.event.primitive, p.reward) for p in got] == [
-        ("track(saturated)->head", 1, True, 1.0),  # the inner track: level 1's reward
-        ("SaccadeTrack", 0, False, 2.0),  # the program's outcome, chosen by this level
+        ("track(saturated)->head", 1, True, 1.0),  # the inner track: level 1's reward (seeing: 1)
+        ("SaccadeTrack", 0, False, 0.0),  # its outcome: the same transition seen from above, no entry
     ]
     assert got[1].event.entity == "ball"  # the entity its goal's event acted on
-    assert level_reward(got) == 2.0 and level_reward(got, pay_programs=False) == 0.0
-    assert not level_discovery(got)  # a program's success does not end the level's episode
+    assert level_reward(got) == 0.0 and not level_discovery(got)  # not this level's new reward
     assert (
         pay_events(
             cat,
@@ -163,20 +162,30 @@ def test_stage2_see_then_grasp_pays_1_2_3_on_the_same_entity():
     )
     grab = composite(("grab", "left_hand", "grab(left_hand)->left_hand", "ball"))
     paid = pay_events(cat, events(STAGE2, "11X", "111", grab))
-    assert [p.reward for p in paid] == [3.0] and level_discovery(paid) and level_reward(paid) == 3.0
-    assert cat.catalog("ball") == ("track(saturated)->head", "SaccadeTrack", "grab(left_hand)->left_hand")
+    assert [p.reward for p in paid] == [2.0] and level_discovery(paid) and level_reward(paid) == 2.0
+    assert cat.catalog("ball") == ("track(saturated)->head", "grab(left_hand)->left_hand")
+
+
+def test_pay_programs_is_the_former_reading_outcome_pays_but_does_not_end():
+    cat = Catalogs()
+    got = pay_events(cat, events(STAGE2, ALL_X, "1XX", saccade_track("ball")), pay_programs=True)
+    assert [p.reward for p in got] == [1.0, 2.0] and level_reward(got) == 2.0
+    assert not level_discovery(got)
+    grab = composite(("grab", "left_hand", "grab(left_hand)->left_hand", "ball"))
+    assert [p.reward for p in pay_events(cat, events(STAGE2, "11X", "111", grab), pay_programs=True)] == [3.0]
 
 
 def test_catalogs_are_per_entity():
     cat = Catalogs()
     window = pay_events(cat, events(STAGE2, ALL_X, "1XX", saccade_track("window")))
-    assert [p.reward for p in window] == [1.0, 2.0]
-    # the ball is a new entity: its catalog starts empty, so the same configurations pay again
+    assert [p.reward for p in window] == [1.0, 0.0]
+    # the ball is a new entity: its catalog starts empty, so the same configuration pays again
     ball = pay_events(cat, events(STAGE2, "-XX", "1XX", saccade_track("ball")))
-    assert [p.reward for p in ball] == [1.0, 2.0]
-    # a grab on the ball (the window cannot be grasped) pays the ball's |C| = 3
+    assert [p.reward for p in ball] == [1.0, 0.0]
+    assert cat.catalog("window") == cat.catalog("ball") == ("track(saturated)->head",)
+    # a grab on the ball (the window cannot be grasped) pays the ball's |C| = 2
     grab = composite(("grab", "left_hand", "grab(left_hand)->left_hand", "ball"))
-    assert [p.reward for p in pay_events(cat, events(STAGE2, "11X", "111", grab))] == [3.0]
+    assert [p.reward for p in pay_events(cat, events(STAGE2, "11X", "111", grab))] == [2.0]
 
 
 def test_a_failed_program_is_no_event_but_its_inner_events_count():
@@ -185,22 +194,27 @@ def test_a_failed_program_is_no_event_but_its_inner_events_count():
     assert pay_events(cat, events(STAGE2, ALL_X, "-XX", res)) == []
 
 
-def test_stage3_track_blue_after_reachgrab_pays_five():
+def test_along_the_curriculum_the_ball_pays_1_2_3():
+    """Stage 1 track 1 (test above); stage 2 grasp 2; stage 3: ReachGrab's inner events see (1) and grasp
+    (2) the ball, its outcome adds nothing, and track(blue) on the held ball is the level's new reward, 3."""
     cat = Catalogs()
     got = pay_events(cat, events(STAGE3, ALL_X, "1XX", reach_grab("ball")))
     assert [(p.event.configuration, p.event.depth, p.reward) for p in got] == [
         ("track(saturated)->head", 2, 1.0),
-        ("SaccadeTrack", 1, 2.0),
-        ("grab(left_hand)->left_hand", 1, 3.0),
-        ("ReachGrab", 0, 4.0),
+        ("SaccadeTrack", 1, 0.0),
+        ("grab(left_hand)->left_hand", 1, 2.0),
+        ("ReachGrab", 0, 0.0),
     ]
+    assert level_reward(got) == 0.0 and not level_discovery(got)
     both = composite(
         ("track", "blue", "track(blue)->head", "ball"),
         ("cond", "saturated", "cond(saturated)->left_arm", "ball"),
     )
     paid = pay_events(cat, events(STAGE3, "1XX", "101", both))  # cond ◁ track(blue): track converged
-    assert [(p.event.configuration, p.reward) for p in paid] == [("track(blue)->head", 5.0)]
-    assert level_discovery(paid)
+    assert [(p.event.configuration, p.reward) for p in paid] == [("track(blue)->head", 3.0)]
+    assert level_discovery(paid) and level_reward(paid) == 3.0
+    # the same again in this episode: a repeat, 0
+    assert [p.reward for p in pay_events(cat, events(STAGE3, "100", "101", both))] == [0.0]
 
 
 def test_catalog_scope_episode_forgets_lifetime_remembers():

@@ -57,7 +57,7 @@ class EpisodicSettings:
     episodes: int = 25
     cap: int = 20
     catalog_scope: str = "episode"  # episode | lifetime (dedsctl.learning.mmi)
-    pay_programs: bool = True  # a chosen program's outcome event pays this level (never ends its episode)
+    pay_programs: bool = False  # True: a chosen program's outcome is a new entry paid to this level
 
     def __post_init__(self) -> None:
         for name in ("alpha", "gamma", "epsilon"):
@@ -196,12 +196,17 @@ def load_stage(
 
 
 def greedy_policy(q: Mapping[str, Mapping[str, float]]) -> dict[str, str]:
-    """argmax_a Q(s, a) per state; ties go to the first action in the row's order (the supervisor's)."""
+    """argmax_a Q(s, a) per state whose value is positive; ties go to the first action in the row's order
+    (the supervisor's).  A state where every Q is 0 has no policy: nothing learned leads to reward from
+    there, the value function is flat (§V: "absorbing states correspond to convergence events with
+    Φ̇ = 0"), so the frozen program stops there and reports its goal's value, and the evaluation
+    counts a fallback instead of replaying an arbitrary first action."""
     out = {}
     for s, row in q.items():
         if row:
             best = max(row.values())
-            out[s] = next(a for a, v in row.items() if v == best)
+            if best > 0:
+                out[s] = next(a for a, v in row.items() if v == best)
     return out
 
 
@@ -281,8 +286,8 @@ def train(
             nxt = session.observe(stage.predicates)
             code2 = stage.code(nxt)
             events = control_events(state, nxt, result, stage.predicates, programs, stage.feedback)
-            payments = pay_events(catalogs, events)
-            r = level_reward(payments, settings.pay_programs)
+            payments = pay_events(catalogs, events, settings.pay_programs)
+            r = level_reward(payments)
             discovered = level_discovery(payments)
             unsafe = not stage.supervisor.is_admissible(code2)
             violations += unsafe

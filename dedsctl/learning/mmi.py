@@ -15,12 +15,16 @@
 * **Scope** (``catalog_scope``): ``episode`` (default) -- each episode presents its entities anew, so
   catalogs are emptied at every reset; ``lifetime`` -- catalogs live for the whole training run, so each
   affordance pays once per run (then later episodes are unrewarded and run to the cap).
-* **Levels**: the events of a program's *inner* steps (depth ≥ 1) fill the same per-entity catalogs --
-  so after SaccadeTrack has seen the ball (inner track: 1, the program's own outcome: 2) a later grasp
-  pays 3 -- but they are rewards of the lower level that ran them, not of the level learning now.  The
-  current level is paid the depth-0 events: its own laws' events and, with ``pay_programs`` (default), the
-  outcome events of the programs it chose.  Only its own *laws'* new rewards end its episode (see
-  :mod:`dedsctl.learning.episodic`): a program's success is a means of the current level, not its goal.
+* **Programs and levels**: a program's *outcome* event (its predicate reaching 1) is the transition
+  its inner goal event already made, seen from the level above (Fig. 1): the affordance is the one the
+  lower level discovered -- "already in the catalog" -- so by default (``pay_programs`` false) it adds
+  no entry and pays 0.  The events of a program's *inner* steps (depth ≥ 1) fill the same per-entity
+  catalogs and are the lower level's rewards, so the catalog of an entity deepens along the curriculum:
+  SaccadeTrack seeing the ball (its inner track) 1, then a grasp of that ball 2 (stage 2), then the
+  blue patch tracked on it 3 (stage 3).  The current level is paid its own laws' new entries at depth
+  0, and exactly those end its episode ("when the current level of the hierarchy receives a new reward
+  not in the catalog", §VI).  ``pay_programs`` true is the former reading, kept for comparison: the
+  outcome is a new entry named after the program and pays the level (without ending its episode).
 
 Pure bookkeeping on what the session returned: no simulator is imported here.
 """
@@ -181,17 +185,19 @@ def acting_entity(
     return None
 
 
-def pay_events(catalogs: Catalogs, events: Sequence[ControlEvent]) -> list[Payment]:
-    """Pay each event in order (a later event sees the entries of the earlier ones)."""
-    return [Payment(e, catalogs.pay(e)) for e in events]
+def pay_events(
+    catalogs: Catalogs, events: Sequence[ControlEvent], pay_programs: bool = False
+) -> list[Payment]:
+    """Pay each event in order (a later event sees the entries of the earlier ones).  A program's
+    outcome event (``primitive`` false) is its inner goal event seen from above: no entry, 0 -- unless
+    ``pay_programs``, where it enters the catalog under the program's name."""
+    return [Payment(e, catalogs.pay(e) if e.primitive or pay_programs else 0.0) for e in events]
 
 
-def level_reward(payments: Sequence[Payment], pay_programs: bool = True) -> float:
-    """What the current level is paid for one action: its depth-0 events (programs' outcomes if
-    ``pay_programs``); inner events are the lower levels' rewards."""
-    return float(
-        sum(p.reward for p in payments if p.event.depth == 0 and (p.event.primitive or pay_programs))
-    )
+def level_reward(payments: Sequence[Payment]) -> float:
+    """What the current level is paid for one action: its depth-0 events (a program's outcome pays only
+    when :func:`pay_events` was told ``pay_programs``); inner events are the lower levels' rewards."""
+    return float(sum(p.reward for p in payments if p.event.depth == 0))
 
 
 def level_discovery(payments: Sequence[Payment]) -> bool:

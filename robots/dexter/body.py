@@ -46,7 +46,7 @@ class EpisodeMemory:
     activated: set[tuple[str, tuple[str, ...]]] = field(default_factory=set)
     saccade_ref: Array | None = None
     reach_target: Array | None = None
-    reach_rest: Array | None = None  # where the last reach converged (φ̇ ≥ ε), if it did
+    reach_entity: str | None = None  # the sensor entity reach's target was triangulated from
 
 
 @dataclass

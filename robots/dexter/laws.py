@@ -10,7 +10,8 @@ observes its predicate from a snapshot:
 * track -- φ = ‖u₀ − u_f‖² / f² (tan² of the gaze error); Jacobian du/dθ_head (4×2); − when the
   feature is not in both images, 1 when the cyclopean image point is within ``track_tol`` px.
 * reach -- φ = (remaining path length)² (m²); Jacobian J_m (3 position + 3 orientation rows of the
-  arm); − without a target, 1 within ``reach_tol`` of it or where it converged short of it.
+  arm); − when the Cartesian stream reports no target now, 1 with the hand within ``reach_tol`` of the
+  target it reports now, else 0.
 * grab -- φ = ‖f_ref − f_tips‖² / f_ref²; Jacobian −K I₂ on the fingers; − unless both tips press
   on the same body, 1 within ``grab_tol`` N of the reference.
 * cond -- φ = max(φ_cond, floor) / floor (≥ 1); Jacobian J_m as reach; − without a held, visible
@@ -189,9 +190,17 @@ class Reach(ArmLaw):
         self.target = self.body.reach_target(state)
         self.body.memory.reach_target = self.target
         self.samples: list[Array] = []
-        if self.target is not None:
-            self.samples.append(state.stereo.triangulate(self.body.select_blob(state, self._feature).u))
+        blob = self.body.select_blob(state, self._feature)
+        # the entity whose blob the target is triangulated from, as the sensor saw it now (the MMI's and
+        # the distractor count's "what reach acted on"; after the action the object may have moved)
+        self.body.memory.reach_entity = blob.entity if blob is not None else None
+        if self.target is not None and blob is not None:
+            self.samples.append(state.stereo.triangulate(blob.u))
             self._aim(self.target)
+            if np.linalg.norm(self.target - state.hand_pos) <= self.body.law_settings.reach_tol:
+                # already at the target (p_reach = 1): φ is at its minimum and its gradient ~0, so the
+                # controller holds the hand there instead of lifting it over the object and back down
+                self.waypoints = [self.target]
 
     @property
     def _feature(self) -> str:
@@ -222,7 +231,6 @@ class Reach(ArmLaw):
             self._refine(state)
         if len(self.waypoints) > 1 and np.linalg.norm(self.waypoints[0] - state.hand_pos) < s.waypoint_tol:
             self.waypoints.pop(0)
-        self.last_hand = state.hand_pos
         err = self.waypoints[0] - state.hand_pos
         dist = float(np.linalg.norm(err))
         dx = err * min(1.0, s.hand_speed * dt / dist) if dist > 0 else err
@@ -236,24 +244,20 @@ class Reach(ArmLaw):
         )
         return (float(np.linalg.norm(self.waypoints[0] - state.hand_pos)) + path) ** 2
 
-    def deactivate(self, command: DexterCommand) -> None:  # type: ignore[override]
-        """Remember where the hand came to rest if reach ended at its convergence event (φ̇ ≥ ε)."""
-        ended = self.monitor.predicate() is P.CONVERGED and self.target is not None
-        self.body.memory.reach_rest = getattr(self, "last_hand", None) if ended else None
-
     @classmethod
     def observe(cls, body: DexterBody, inputs: tuple[str, ...], state: DexterState) -> P:  # type: ignore[override]
-        """1 at the target, or where the last reach converged short of it (an unreachable target)."""
+        """From the measured state alone: the current Cartesian reference is the location the stream
+        reports *now* (the reach feature's stimulus nearest the image centres, triangulated, clipped to
+        the workspace: what SaccadeTrack's track keeps centred); − without one, 1 with the hand within
+        ``reach_tol`` of it, else 0.  Nothing remembered enters: a hand resting where an earlier reach
+        ended (at the window, at a ball since knocked away) reads 0, not 1."""
         if not cls._activated(body, inputs):
             return P.UNKNOWN
-        target, rest, tol = body.memory.reach_target, body.memory.reach_rest, body.law_settings.reach_tol
+        target = body.reach_target(state)
         if target is None:
             return P.NO_REFERENCE
-        if np.linalg.norm(target - state.hand_pos) <= tol:
-            return P.CONVERGED
-        if rest is not None and np.linalg.norm(rest - state.hand_pos) <= tol:
-            return P.CONVERGED
-        return P.DESCENDING
+        at = float(np.linalg.norm(target - state.hand_pos)) <= body.law_settings.reach_tol
+        return P.CONVERGED if at else P.DESCENDING
 
 
 @register_law("cond")

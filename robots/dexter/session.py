@@ -9,8 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import numpy as np
-
 from dedsctl.backends.programs import Program
 from dedsctl.backends.session import EpisodicSession
 from dedsctl.control.runtime import ExecutionSettings
@@ -61,8 +59,8 @@ class DexterSession(EpisodicSession):
         """Per controller, the entity it acted on, measured now (the MMI's catalogs are per entity):
         track/cond, the body whose blob of its feature it selects (the blue patch belongs to the ball; cond
         only while it holds it); grab, the body both fingertips press on; reach, the saturated entity its
-        target was triangulated from (nearest in direction from the shoulder: the target is clipped to the
-        workspace); saccade, None."""
+        target was triangulated from (the blob's entity when reach was activated: by now the object may have
+        moved); saccade, None."""
         state = self.world.snapshot()
         by_uid = {uid: name for name, uid in self.world.ids.items()}
         geometry = entity_geometry(self.world)
@@ -79,16 +77,7 @@ class DexterSession(EpisodicSession):
             elif kind == "grab":
                 uid = self.body.grasped_body(state)
                 entity = by_uid.get(uid) if uid is not None else None
-            elif kind == "reach" and self.body.memory.reach_target is not None:
-                shoulder = np.asarray(self.body.law_settings.workspace[:3])
-                aim = self.body.memory.reach_target - shoulder
-                feature = self.settings.features.get(self.body.law_settings.reach_feature)
-                best: tuple[float, str | None] | None = None
-                for ent in feature.entities if feature is not None else ():
-                    d = geometry[ent].point - shoulder
-                    cos = float(aim @ d / (np.linalg.norm(aim) * np.linalg.norm(d) + 1e-12))
-                    if best is None or cos > best[0]:
-                        best = (cos, owner.get(ent))
-                entity = best[1] if best is not None else None
+            elif kind == "reach":
+                entity = owner.get(self.body.memory.reach_entity) if self.body.memory.reach_entity else None
             out.append(entity)
         return out
