@@ -109,24 +109,33 @@ def test_q_update_by_hand():
     assert q_update(q, "X1", A, 2.0, "--", [A, B], False, 0.1, 0.8) == pytest.approx(0.2)
 
 
-def replay(episodes, alpha, gamma, stage):
-    """An independent Q-learner over the recorded transitions (the test's own implementation)."""
+def replay(episodes, alpha, gamma, stage, backward=True):
+    """An independent Q-learner over the recorded transitions (the test's own implementation): each
+    episode's steps in order, then (``backward``) the same steps once more, last first."""
     q: dict[str, dict[str, float]] = {}
+
+    def update(k, st_, n):
+        terminal = k == n - 1 and (ep.rewarded or ep.success)
+        nxt = [c.name for c in stage.supervisor.enabled(st_["next"]) if c.name in stage.actions]
+        best = 0.0 if terminal else max((q.get(st_["next"], {}).get(b, 0.0) for b in nxt), default=0.0)
+        old = q.setdefault(st_["state"], {}).get(st_["action"], 0.0)
+        q[st_["state"]][st_["action"]] = old + alpha * (st_["reward"] + gamma * best - old)
+
     for ep in episodes:
+        n = len(ep.steps)
         for k, st_ in enumerate(ep.steps):
-            last = k == len(ep.steps) - 1
-            terminal = last and (ep.rewarded or ep.success)
-            nxt = [c.name for c in stage.supervisor.enabled(st_["next"]) if c.name in stage.actions]
-            best = 0.0 if terminal else max((q.get(st_["next"], {}).get(b, 0.0) for b in nxt), default=0.0)
-            old = q.setdefault(st_["state"], {}).get(st_["action"], 0.0)
-            q[st_["state"]][st_["action"]] = old + alpha * (st_["reward"] + gamma * best - old)
+            update(k, st_, n)
+        if backward:
+            for k in reversed(range(n)):
+                update(k, ep.steps[k], n)
     return q
 
 
-def test_train_matches_an_independent_replay_and_pays_the_chain():
+@pytest.mark.parametrize("mode", ["backward", "none"])
+def test_train_matches_an_independent_replay_and_pays_the_chain(mode):
     stage = toy_stage()
-    res = train(ChainWorld(), stage, EpisodicSettings(episodes=25, cap=20), seed=7)
-    want = replay(res.episodes, 0.1, 0.8, stage)
+    res = train(ChainWorld(), stage, EpisodicSettings(episodes=25, cap=20, replay=mode), seed=7)
+    want = replay(res.episodes, 0.1, 0.8, stage, backward=mode == "backward")
     for s, row in want.items():
         for a, v in row.items():
             assert res.q[s][a] == pytest.approx(v)
@@ -135,6 +144,21 @@ def test_train_matches_an_independent_replay_and_pays_the_chain():
         assert ep.steps[-1]["action"] == B and ep.steps[-1]["next"] == "11"
         assert all(s["reward"] == 0.0 for s in ep.steps[:-1])
     assert res.goal_outcomes == {"-": 0, "0": 0, "1": 25}
+
+
+def test_backward_replay_carries_one_episode_s_reward_to_its_first_action():
+    """One paid episode, a forced first (only a is enabled at XX), then a until b is drawn: on-line only
+    Q(1X, b) learns; replayed last first, Q(XX, a) gets α γ max Q(1X) from the same episode."""
+    stage = toy_stage()
+    stage = replace(stage, supervisor=OnlyA(stage.supervisor))
+    on = train(ChainWorld(), stage, EpisodicSettings(episodes=1, replay="none"), seed=2)
+    back = train(ChainWorld(), stage, EpisodicSettings(episodes=1), seed=2)
+    steps = [s["action"] for s in on.episodes[0].steps]
+    assert steps == [s["action"] for s in back.episodes[0].steps] and steps[0] == A and steps[-1] == B
+    assert on.q["XX"][A] == 0.0 and on.q["1X"][B] == pytest.approx(0.1)
+    assert back.q["1X"][B] == pytest.approx(0.1 + 0.1 * (1 - 0.1))
+    assert back.q["XX"][A] == pytest.approx(0.1 * 0.8 * back.q["1X"][B])
+    assert "XX" not in on.greedy and back.greedy["XX"] == A  # the flat state has no policy
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -238,6 +262,7 @@ def test_the_cap_ends_an_episode_and_bootstraps():
         {"episodes": 0},
         {"cap": 2.5},
         {"catalog_scope": "forever"},
+        {"replay": "twice"},
     ],
 )
 def test_settings_are_checked(kw):

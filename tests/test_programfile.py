@@ -10,6 +10,7 @@ from types import SimpleNamespace as NS
 import pytest
 
 from dedsctl.backends.programs import load_programs
+from dedsctl.backends.session import EpisodicSession
 from dedsctl.errors import UserError
 from dedsctl.learning.episodic import load_stage
 from dedsctl.learning.programfile import (
@@ -183,3 +184,35 @@ def test_a_learned_program_runs_as_one_action_of_the_next_stage(tmp_path, stage1
         assert step["action"] == greedy["".join(step["state"][p] for p in ("p_saccade", "p_track"))]
         track = next(c for c in step["result"]["controllers"] if c["law"] == "track")
         assert track["bound"] == "track(saturated)->head"  # the program's features rebinding
+
+
+class Scripted:
+    """A session stand-in for EpisodicSession.run_program: every action leaves the state where it is (a
+    saccade that finds nothing, in X-), counting the actions."""
+
+    run_program = EpisodicSession.run_program
+
+    def __init__(self, prog):
+        self.programs, self.features, self.outcomes, self.executed = {prog.name: prog}, {}, {}, 0
+
+    def observe(self, preds):
+        return {"p_saccade": "1", "p_track": "-"}
+
+    def execute(self, action):
+        self.executed += 1
+        return {"converged": True, "controllers": []}
+
+
+def test_a_learned_program_stops_when_an_action_leaves_its_state_unchanged(tmp_path, stage1):
+    """Its value did not ascend (Φ̇ = 0): one action, outcome −, where the same rules as a reference-style
+    program (stop_unchanged false) run to their cap."""
+    from dataclasses import replace
+
+    prog = read_program(write_program(tmp_path / "program.json", stage1, result({"1-": SACCADE})))
+    assert prog.stop_unchanged
+    learned = Scripted(prog)
+    out = learned.run_program("SaccadeTrack")
+    assert (out["actions"], out["outcome"], learned.executed) == (1, "-", 1)
+    looping = Scripted(replace(prog, stop_unchanged=False))
+    assert looping.run_program("SaccadeTrack")["actions"] == prog.cap == 20
+    assert not load_programs(PROGRAMS)["SaccadeTrack"].stop_unchanged  # the paper's loop stays a loop

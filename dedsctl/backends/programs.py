@@ -60,6 +60,7 @@ class Program:
     cap: int = 20
     features: dict[str, str] = field(default_factory=dict)  # feature rebinding when run inside another stage
     spec: str | None = None  # the spec file it was written for (relative to programs.yaml)
+    stop_unchanged: bool = False  # learned: an action that left its state as it was ends it (Φ̇ = 0)
 
     def choose(self, state: Mapping[str, str]) -> str | None:
         for rule in self.rules:

@@ -16,6 +16,13 @@ with r the level's MMI reward (:mod:`dedsctl.learning.mmi`) measured by the sess
 * at the action cap (20 actions of its level; a time limit, so the last update bootstraps), or when the
   supervisor enables nothing at s.
 
+With ``replay: backward`` (default) each episode's transitions are updated once more when it ends, the
+last first, by the same rule and α, γ: the reward of a grasp then reaches the first action of the episode
+that earned it at once instead of one step per later visit.  Stage 2 presents a graspable object in
+about 6 of its 25 episodes (25 %), and with one-step backups alone the three-step chain SaccadeTrack,
+reach, grab had values only at its last step after them (docs/mmi.md); ``replay: none`` is plain on-line
+Q-learning.  The paper says Q-learning and its numbers, not how often experience is backed up.
+
 A program used as an action counts as one action of this level whatever it does inside (Fig. 1).
 A safety violation is the project's one rule for Dexter (it cannot fall): a next state the supervisor
 does not contain; it is counted, and the episode then ends because nothing is enabled there.
@@ -45,6 +52,8 @@ from dedsctl.learning.mmi import (
 
 #: the stream of the exploration Generator (episodes' seeds use the episode's index)
 EXPLORATION_STREAM = 2**31 - 1
+#: ``replay``: after each episode its transitions are updated once more, last first (``backward``), or not
+REPLAYS = ("backward", "none")
 
 
 @dataclass(frozen=True)
@@ -58,6 +67,8 @@ class EpisodicSettings:
     cap: int = 20
     catalog_scope: str = "episode"  # episode | lifetime (dedsctl.learning.mmi)
     pay_programs: bool = False  # True: a chosen program's outcome is a new entry paid to this level
+    replay: str = "backward"  # backward | none: the episode's own updates replayed once, last first
+
 
     def __post_init__(self) -> None:
         for name in ("alpha", "gamma", "epsilon"):
@@ -73,6 +84,8 @@ class EpisodicSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise UserError(f"{name} must be a positive integer, not {v!r}")
+        if self.replay not in REPLAYS:
+            raise UserError(f"replay is one of {', '.join(REPLAYS)}, not {self.replay!r}")
         if self.catalog_scope not in CATALOG_SCOPES:
             raise UserError(
                 f"catalog_scope is one of {', '.join(CATALOG_SCOPES)}, not {self.catalog_scope!r}"
@@ -276,6 +289,7 @@ def train(
         state = session.observe(stage.predicates)
         code = stage.code(state)
         steps: list[dict[str, Any]] = []
+        transitions: list[tuple[str, str, float, str, list[str], bool]] = []
         total, rewarded, violations = 0.0, False, 0
         while len(steps) < settings.cap and state[stage.goal] != "1":
             enabled = stage.enabled(code)
@@ -294,6 +308,7 @@ def train(
             terminal = discovered or nxt[stage.goal] == "1"
             enabled2 = [] if terminal else stage.enabled(code2)
             q_update(q, code, action, r, code2, enabled2, terminal, settings.alpha, settings.gamma)
+            transitions.append((code, action, r, code2, enabled2, terminal))
             if "program" in result:
                 counts = program_outcomes.setdefault(str(result["program"]), {"-": 0, "0": 0, "1": 0})
                 counts[str(result["outcome"])] = counts.get(str(result["outcome"]), 0) + 1
@@ -327,6 +342,9 @@ def train(
             if discovered:
                 rewarded = True
                 break
+        if settings.replay == "backward":
+            for s, a, r, s2, en2, term in reversed(transitions):
+                q_update(q, s, a, r, s2, en2, term, settings.alpha, settings.gamma)
         final = state[stage.goal]
         goal_outcomes["-" if final == "X" else final] += 1
         record = EpisodeRecord(

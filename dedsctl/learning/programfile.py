@@ -6,8 +6,12 @@ rebinding it runs with inside later stages (e.g. SaccadeTrack: ``motion -> satur
 reference program), and the outcome p̂ -- counts of the goal's final value -, 0, 1 over the training
 episodes (X counted as -, as a program's outcome reads it).  :func:`read_program` turns it into the
 session's :class:`Program`: a stop rule at goal = 1, then one rule per policy state (the whole state must
-match); in a state the policy never saw the program stops and reports its goal's value, as a reference
-program without a matching rule does.  Written atomically (dedsctl/fileio.py); read with strict checks,
+match); in a state the policy has no action for (never seen, or of value 0: ``greedy_policy``) the program
+stops and reports its goal's value, as a reference program without a matching rule does, and it also
+stops when an action leaves its state unchanged -- its value function did not ascend, the program's
+convergence event (§V: absorbing states are convergence events with Φ̇ = 0), where the reference's
+hand-written loops (SaccadeTrack's saccades in X−) would spend their cap of 20 actions.  Written
+atomically (dedsctl/fileio.py); read with strict checks,
 every problem one positioned line (hostile files: wrong types, unknown actions or predicates, NaN, huge).
 """
 
@@ -237,6 +241,7 @@ def read_program(path: str | Path) -> Program:
         cap=cap,
         features=dict(features),
         spec=str(spec_path),
+        stop_unchanged=True,
     )
 
 
