@@ -94,3 +94,37 @@ def test_parallel_evaluation_gives_the_serial_figures():
     serial, parallel = run(1), run(2)
     assert serial == parallel
     assert serial["greedy_eval"]["episodes"] == 2 and serial["reference_eval"]["shared_with_greedy"] == 0
+
+
+def test_an_action_in_a_world_at_rest_ends_early_with_the_outcome_of_waiting():
+    """Stage 1 without a cue: track holds the head and nothing moves, so the action ends after
+    conv_window at rest instead of the timeout -- with the same predicates and posture."""
+    settings, programs = load_settings(DEXTER / "robot.yaml"), load_programs(DEXTER / "programs.yaml")
+    preds = programs["SaccadeTrack"].state
+    got = {}
+    for wait in (False, True):
+        session = DexterSession(settings, 1, programs)
+        if wait:
+            session.world.at_rest = lambda: False  # type: ignore[method-assign]
+        try:
+            assert next(s for s in range(50) if session.reset(s).mode == "absent") is not None
+            r = session.execute("track(motion)->head")
+            got[wait] = (r, session.observe(preds), session.world.snapshot().q)
+        finally:
+            session.close()
+    (early, p_early, q_early), (full, p_full, q_full) = got[False], got[True]
+    assert early["quiescent"] and not full["quiescent"] and not full["converged"]
+    timeout_steps = round(DEXTER_EXECUTION.timeout / settings.time_step)
+    assert early["sim_steps"] < full["sim_steps"] and full["sim_steps"] >= timeout_steps
+    assert p_early == p_full == {"p_saccade": "X", "p_track": "-"}
+    assert np.allclose(q_early, q_full, atol=1e-3)
+
+
+def test_a_waved_cue_keeps_the_world_from_rest():
+    session = ShortSession(1)()
+    try:
+        assert next(s for s in range(50) if session.reset(s).mode == "waved") is not None
+        session.world.step(4)
+        assert not session.world.at_rest()  # the experimenter waves: not idle, the ball moves
+    finally:
+        session.close()

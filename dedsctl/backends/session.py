@@ -66,6 +66,9 @@ class EpisodicSession:
         self.body = body
         self.experimenter = experimenter
         self.world.tick_hooks.append(self.experimenter.tick)
+        if hasattr(self.world, "idle_checks"):  # an experimenter that cannot say it is idle never is
+            idle = getattr(self.experimenter, "idle", None)
+            self.world.idle_checks.append((lambda: bool(idle(self.world))) if idle else (lambda: False))
         self.runtime = Runtime(self.world, self.body, (), execution)
         self.present_settle = present_settle  # s the presented objects are given to come to rest
         self.outcomes: dict[str, P] = {}
@@ -127,7 +130,8 @@ class EpisodicSession:
             {"controller": c.name, "law": c.law, "input": list(c.input), "bound": b.name, "entity": e}
             for c, b, e in zip(parsed.controllers, bound.controllers, self.acted_on(bound), strict=True)
         ]
-        return {"converged": ex.converged, "sim_steps": ex.sim_steps, "controllers": controllers}
+        return {"converged": ex.converged, "quiescent": ex.quiescent, "sim_steps": ex.sim_steps,
+                "controllers": controllers}
 
     def acted_on(self, composite: Composite) -> list[str | None]:
         """Per controller of ``composite``, the entity (a body of the world) it acted on, measured after it

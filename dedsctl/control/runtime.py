@@ -28,6 +28,8 @@ from dedsctl.control.law import Body, Command, Law
 from dedsctl.control.predicates import PredicateValue
 from dedsctl.control.world import World, WorldState
 
+REST_STEP = 1e-6  # rad (m) per tick: references that move less are held (the quiescence test)
+
 TickObserver = Callable[[WorldState], None]
 """Called with the world snapshot after every control tick (frame grabbers, loggers, tests)."""
 
@@ -68,6 +70,7 @@ class Execution:
     min_height: float
     max_tilt: float
     engaged: tuple[bool, ...] = ()  # per law (primary first): had freedom in the superiors' nullspace
+    quiescent: bool = False  # ended early: references held and the world at rest for conv_window
 
 
 def encode(values: Sequence[PredicateValue]) -> str:
@@ -145,10 +148,17 @@ class Runtime:
         converged = fell = False
         unsafe = 0
         min_height, max_tilt = float("inf"), 0.0
+        # a world that can tell it is at rest (and no agent will act on it) lets an action end once its
+        # references have been held for conv_window: the rest of the timeout could move them by at
+        # most REST_STEP per tick
+        at_rest = getattr(world, "at_rest", None)
+        rest, quiescent = 0.0, False
         while t < ex.timeout:
             terms = [law.term(state, cmd, dt) for law in laws]
             dq = prioritized_increment(terms, lam=ex.damping)
-            cmd.q_ref = np.clip(cmd.q_ref + dq, body.lower, body.upper)
+            q_ref = np.clip(cmd.q_ref + dq, body.lower, body.upper)
+            held = float(np.max(np.abs(q_ref - cmd.q_ref), initial=0.0)) <= REST_STEP
+            cmd.q_ref = q_ref
             body.regulate(state, cmd, laws)
             state = self._tick(cmd)
             steps += world.control_every
@@ -159,6 +169,10 @@ class Runtime:
             fell = fell or body.fell(state)
             if laws[0].converged(t, state, cmd) is PredicateValue.CONVERGED:
                 converged = True
+                break
+            rest = rest + dt if at_rest is not None and held and at_rest() else 0.0
+            if rest >= ex.conv_window - 1e-9 and t >= ex.min_time:
+                quiescent = True
                 break
         for law in laws:
             law.deactivate(cmd)
@@ -182,6 +196,7 @@ class Runtime:
             min_height=min_height,
             max_tilt=max_tilt,
             engaged=tuple(engaged),
+            quiescent=quiescent,
         )
 
     def _tick(self, cmd: Command) -> WorldState:

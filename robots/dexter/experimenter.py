@@ -113,6 +113,14 @@ class Experimenter:
         return p
 
     # -- every control tick -----------------------------------------------------------------
+    def idle(self, world: DexterWorld) -> bool:
+        """Whether :meth:`tick` leaves a world at rest as it is (the runtime's quiescence test): not while
+        waving, nor while a handed object's release is being timed."""
+        p = self.presentation
+        if p is None or not world.holding:
+            return True
+        return p.mode != "waved" and self._grip_time == 0.0
+
     def tick(self, world: DexterWorld) -> None:
         p = self.presentation
         if p is None or not world.holding:

@@ -20,6 +20,8 @@ from dedsctl.backends.pybullet._pb import pb
 
 Array = NDArray[np.float64]
 
+REST_SPEED = 1e-3  # rad/s and m/s: every joint and free body slower than this is at rest
+
 
 class Scene:
     """Models in one PyBullet client (DIRECT unless ``gui``), a floor, a clock and tick hooks."""
@@ -33,6 +35,9 @@ class Scene:
         self.time = 0.0
         self.rng = np.random.default_rng(0)
         self.tick_hooks: list[Callable[[Any], None]] = []  # called every control tick, before stepping
+        # each agent acting through a tick hook says whether it would leave a world at rest as it is
+        self.idle_checks: list[Callable[[], bool]] = []
+        self._moving: dict[str, list[int]] = {}  # model -> its non-fixed joints
         self.ids: dict[str, int] = {}
         self.joint_index: dict[str, dict[str, int]] = {}
         self.link_index: dict[str, dict[str, int]] = {}
@@ -55,10 +60,13 @@ class Scene:
         uid = pb.loadURDF(urdf, list(base), orn, useFixedBase=fixed, physicsClientId=c)
         self.ids[name] = uid
         self.joint_index[name], self.link_index[name] = {}, {}
+        self._moving[name] = []
         for j in range(pb.getNumJoints(uid, physicsClientId=c)):
             info = pb.getJointInfo(uid, j, physicsClientId=c)
             self.joint_index[name][info[1].decode()] = j
             self.link_index[name][info[12].decode()] = j
+            if info[2] != pb.JOINT_FIXED:
+                self._moving[name].append(j)
         return uid
 
     def joint_positions(self, joints: Sequence[tuple[str, int]]) -> Array:
@@ -124,6 +132,23 @@ class Scene:
             pb.stepSimulation(physicsClientId=self.client)
         self.time += n * self.time_step
         self.after_step()
+
+    def at_rest(self) -> bool:
+        """Every joint and body slower than ``REST_SPEED`` and every agent idle: held references leave
+        such a world where it is, so an action waiting for its timeout would wait for nothing (the
+        runtime's quiescence test)."""
+        if not all(check() for check in self.idle_checks):
+            return False
+        c = self.client
+        for name, uid in self.ids.items():
+            lin, ang = pb.getBaseVelocity(uid, physicsClientId=c)
+            if max(map(abs, (*lin, *ang))) > REST_SPEED:
+                return False
+            joints = self._moving[name]
+            states = pb.getJointStates(uid, joints, physicsClientId=c) if joints else ()
+            if any(abs(st[1]) > REST_SPEED for st in states):
+                return False
+        return True
 
     def after_step(self) -> None:
         """What a subclass records after every control tick (nothing here)."""
