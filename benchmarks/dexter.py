@@ -4,13 +4,17 @@
     python benchmarks/dexter.py perf                 # closed-loop steps/s, actions/s, peak memory
     python benchmarks/dexter.py programs --episodes 50 [--stages 1 2 3] [--policy program|random] [--cap N]
     python benchmarks/dexter.py grasp --trials 20    # ReachGrab, then cond moves the ball 0.3 m
+    python benchmarks/dexter.py profile --stages 1 --episodes 6 --eval-episodes 6   # cProfile of a stage
 
 ``programs`` runs, per stage, ``--episodes`` *achievable* seeded episodes (the experimenter's draw is
 made first; episodes that do not present what the goal needs are skipped and counted) with the
 reference program of that stage or with random actions from its action set, and prints the success
 rate, mean actions and safety violations.  ``grasp`` counts the trials in which, after the reference
 ReachGrab grasps the ball on the table, cond moves it at least 0.3 m in the world while its offset in
-the hand frame changes by at most 1 cm.
+the hand frame changes by at most 1 cm.  ``profile`` runs one stage's MMI training and then its
+evaluation (greedy, reference and random, played in this process so the profiler sees them) under
+cProfile and prints, for each, the physics steps, control ticks and actions, the calls of the costly
+bindings (stepSimulation, rayTestBatch, getCameraImage) and the functions with the most own time.
 """
 
 from __future__ import annotations
@@ -147,9 +151,72 @@ def perf_figures(seed: int) -> None:
     )
 
 
+def _calls(stats, name: str) -> tuple[int, float]:
+    """Calls and own seconds of every profiled function whose name contains ``name``."""
+    n, t = 0, 0.0
+    for (_, _, fn), (_, nc, tt, _, _) in stats.stats.items():
+        if name in fn:
+            n, t = n + nc, t + tt
+    return n, t
+
+
+def _report(label: str, prof, wall: float, steps: int, actions: int, top: int) -> None:
+    import pstats
+
+    stats = pstats.Stats(prof)
+    total = sum(v[2] for v in stats.stats.values())
+    step_n, step_t = _calls(stats, "stepSimulation")
+    ticks, _ = _calls(stats, "_tick")
+    snaps, snap_t = _calls(stats, "snapshot")
+    rays, ray_t = _calls(stats, "rayTestBatch")
+    renders, render_t = _calls(stats, "getCameraImage")
+    print(f"{label}: {wall:.1f} s wall; {steps} physics steps ({step_n} stepSimulation calls, {step_t:.1f} s "
+          f"= {100 * step_t / max(total, 1e-9):.0f} % of profiled time); {actions} actions of the level, "
+          f"{steps / max(actions, 1):.0f} steps per action; {ticks} control ticks in actions; "
+          f"{snaps} snapshots ({snap_t:.1f} s own); {rays} ray batches ({ray_t:.1f} s); "
+          f"{renders} renders ({render_t:.1f} s)")
+    stats.sort_stats("tottime").print_stats(top)
+
+
+def profile_figures(stages: list[int], episodes: int, eval_episodes: int, seed: int, top: int) -> None:
+    import cProfile
+
+    from dedsctl.learning.episode_eval import EvalSettings, evaluate_stage
+    from dedsctl.learning.episodic import EpisodicSettings, load_stage, train
+
+    settings = load_settings(DEXTER / "robot.yaml")
+    programs = load_programs(DEXTER / "programs.yaml")
+    for number in stages:
+        prog = programs[STAGES[number]]
+        learning = load_stage(DEXTER / prog.spec, programs, DEXTER / "programs.yaml")
+        session = DexterSession(settings, number, programs)
+        prof = cProfile.Profile()
+        t0, s0 = time.perf_counter(), session.sim_steps
+        prof.enable()
+        result = train(session, learning, EpisodicSettings(episodes=episodes), seed)
+        prof.disable()
+        acts = sum(e.actions for e in result.episodes)
+        _report(f"stage {number} training ({episodes} episodes)", prof, time.perf_counter() - t0,
+                session.sim_steps - s0, acts, top)
+        prof = cProfile.Profile()
+        t0, s0 = time.perf_counter(), session.sim_steps
+        prof.enable()
+        out = evaluate_stage(session, Stage(number, prog), result.greedy, learning.supervisor, seed,
+                             EvalSettings(episodes=eval_episodes, cap=prog.cap))
+        prof.disable()
+        acts = sum(round(out[k]["mean_actions"] * out[k]["episodes"]) for k in ("greedy_eval", "random_eval"))
+        acts += round(out["reference_eval"]["mean_actions"] * out["reference_eval"]["episodes"])
+        _report(f"stage {number} evaluation (3 x {eval_episodes} episodes, {out['greedy_eval']['drawn']} "
+                f"seeds drawn, {out['reference_eval']['shared_with_greedy']} reference episodes shared)",
+                prof, time.perf_counter() - t0, session.sim_steps - s0, acts, top)
+        session.close()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["perf", "programs", "grasp"])
+    ap.add_argument("what", choices=["perf", "programs", "grasp", "profile"])
+    ap.add_argument("--eval-episodes", type=int, default=6, help="profile: achievable evaluation episodes")
+    ap.add_argument("--top", type=int, default=15, help="profile: functions listed")
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--stages", type=int, nargs="+", default=[1, 2, 3])
@@ -159,6 +226,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.what == "perf":
         perf_figures(args.seed)
+    elif args.what == "profile":
+        profile_figures(args.stages, args.episodes, args.eval_episodes, args.seed, args.top)
     elif args.what == "programs":
         programs_figures(args.stages, args.episodes, args.policy, args.seed, args.cap)
     else:
