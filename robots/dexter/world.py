@@ -70,6 +70,7 @@ class DexterWorld(Scene):
         self._motion: tuple[float, float] | None = None  # (time, ball_motion()) of the last evaluation
         self._stereo: tuple[tuple[float, float], StereoCamera] | None = None  # the last head posture's pair
         self._window_entity: Entity | None = None  # the fixed window, measured once (sensors.py)
+        self._motors: list[tuple[int, list[int], list[int], list[float], list[float]]] | None = None
         self._build()
 
     # -- construction -----------------------------------------------------------------------
@@ -124,27 +125,36 @@ class DexterWorld(Scene):
         return np.concatenate([np.asarray(parts[name], dtype=float) for name in s.resources])
 
     def apply_joint_references(self, q_ref: Array) -> None:
+        """Position references to every resource joint: one motor call per model, its joint indices,
+        effort limits and gains fixed once (``_motor_groups``)."""
         c = self.client
-        by_body: dict[str, tuple[list[int], list[float], list[float]]] = {}
-        for (body, j), qr in zip(self.joints, q_ref, strict=True):
-            idx, refs, forces = by_body.setdefault(body, ([], [], []))
-            idx.append(j)
-            refs.append(float(qr))
-            forces.append(self._force(body, j))
-        for body, (idx, refs, forces) in by_body.items():
-            gains = [
-                self.settings.finger_position_gain if j in self.finger_joints and body == "left_arm" else 0.1
-                for j in idx
-            ]
+        refs = [float(v) for v in q_ref]
+        for uid, rows, idx, forces, gains in self._motor_groups():
             pb.setJointMotorControlArray(
-                self.ids[body],
+                uid,
                 idx,
                 pb.POSITION_CONTROL,
-                targetPositions=refs,
+                targetPositions=[refs[k] for k in rows],
                 forces=forces,
                 positionGains=gains,
                 physicsClientId=c,
             )
+
+    def _motor_groups(self) -> list[tuple[int, list[int], list[int], list[float], list[float]]]:
+        """Per model with resource joints: its id, the rows of q_ref, joint indices, forces and gains."""
+        if self._motors is None:
+            by_body: dict[str, tuple[list[int], list[int]]] = {}
+            for k, (body, j) in enumerate(self.joints):
+                rows, idx = by_body.setdefault(body, ([], []))
+                rows.append(k)
+                idx.append(j)
+            gain = self.settings.finger_position_gain
+            self._motors = [
+                (self.ids[body], rows, idx, [self._force(body, j) for j in idx],
+                 [gain if j in self.finger_joints and body == "left_arm" else 0.1 for j in idx])
+                for body, (rows, idx) in by_body.items()
+            ]
+        return self._motors
 
     def _force(self, body: str, j: int) -> float:
         if body == "robot":
