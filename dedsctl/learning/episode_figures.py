@@ -183,8 +183,9 @@ def _frame(session: Any) -> np.ndarray:
 
 
 def greedy_gif(gif: Path, png: Path, session: Any, stage: Any, greedy: Mapping[str, str],
-               metrics: Mapping[str, Any], seed: int) -> None:
-    """Play the greedy policy on the first evaluation seed, rendering every ``GIF_EVERY`` control ticks."""
+               metrics: Mapping[str, Any], seed: int, chooser: Any = None) -> None:
+    """Play the greedy policy on the first evaluation seed, rendering every ``GIF_EVERY`` control ticks
+    (``chooser``: the evaluation's own greedy chooser of that episode; else one seeded by ``seed``)."""
     from PIL import Image
 
     from dedsctl.backends.episodes import play_episode
@@ -203,7 +204,8 @@ def greedy_gif(gif: Path, png: Path, session: Any, stage: Any, greedy: Mapping[s
         session.reset(int(seeds[0]))
     frames.append(_frame(session))
     prog = stage.program
-    chooser = GreedyChooser(greedy, Enabled(prog.actions, [b.name for b in prog.state], None), seed)
+    if chooser is None:
+        chooser = GreedyChooser(greedy, Enabled(prog.actions, [b.name for b in prog.state], None), seed)
     session.world.tick_hooks.append(hook)
     try:
         for _ in play_episode(session, stage, chooser, 0, prog.cap):
@@ -218,3 +220,50 @@ def greedy_gif(gif: Path, png: Path, session: Any, stage: Any, greedy: Mapping[s
     buf = io.BytesIO()
     images[-1].save(buf, format="PNG")
     atomic_write_bytes(png, buf.getvalue())
+
+
+class BackgroundGif:
+    """``greedy.gif`` and ``camera.png`` rendered in a forked process while the evaluation runs.
+
+    The child opens a fresh session (``opener``) and plays the evaluation's first greedy episode --
+    its seed and its chooser, so the GIF shows that episode as evaluation plays it -- then writes both
+    files atomically and reports a warning (or nothing) through a pipe.  Rendering is the slowest
+    figure (two TinyRenderer images per frame), and this way it costs no wall time of its own."""
+
+    def __init__(self, out: Path, opener: Any, stage: Any, greedy: Mapping[str, str], eval_seed: int,
+                 chooser: Any) -> None:
+        import os
+
+        self.read, write = os.pipe()
+        self.pid = os.fork()
+        if self.pid == 0:
+            code = 0
+            try:
+                os.close(self.read)
+                message = b""
+                try:
+                    session = opener()
+                    metrics = {"greedy_eval": {"seeds": [eval_seed]}}
+                    greedy_gif(out / "greedy.gif", out / "camera.png", session, stage, greedy, metrics, 0,
+                               chooser)
+                    session.close()
+                except Exception as err:  # rendering is an extra: reported as a warning
+                    message = f"greedy.gif/camera.png not written: {type(err).__name__}: {err}".encode()
+                with os.fdopen(write, "wb") as pipe:
+                    pipe.write(message)
+            except BaseException:  # noqa: BLE001
+                code = 1
+            finally:
+                os._exit(code)
+        os.close(write)
+
+    def wait(self) -> list[str]:
+        """The warnings of the child (none when both files were written)."""
+        import os
+
+        with os.fdopen(self.read, "rb") as pipe:
+            message = pipe.read().decode()
+        _, status = os.waitpid(self.pid, 0)
+        if status != 0 and not message:
+            message = f"greedy.gif/camera.png not written: the renderer exited with status {status}"
+        return [message] if message else []

@@ -268,10 +268,13 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     weights = getattr(session.body, "saccade_weights", None) if posture is not None else None
     opener = SessionRecipe(prep.robot_yaml, stage.number, prep.programs,
                            None if weights is None else tuple(float(w) for w in weights))
+    exclude = [e.seed for e in episodes]
+    gif = (start_gif(out, opener, session, stage, result.greedy, prep.supervisor, cfg.seed, exclude)
+           if cfg.figures else None)
     evals = evaluate_stage(
         session, stage, result.greedy, prep.supervisor, cfg.seed,
         EvalSettings(episodes=cfg.eval_episodes, cap=settings.cap, jobs=cfg.eval_jobs),  # training's cap
-        exclude_seeds=[e.seed for e in episodes],
+        exclude_seeds=exclude,
         is_unsafe=lambda code: not prep.supervisor.is_admissible(code),
         opener=opener,
     )
@@ -303,8 +306,29 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
         metrics["posture"] = {**posture.summary(direction, before_bits), "learned_during_training": True}
     progress("figures")
     metrics["warnings"] = figs.write_all(out, metrics, episodes, steps, session, stage, result.greedy,
-                                         cfg.seed, render=cfg.figures)
+                                         cfg.seed, render=cfg.figures and gif is None)
+    if gif is not None:
+        metrics["warnings"] += gif.wait()
     return metrics
+
+
+def start_gif(out: Path, opener: Any, session: Any, stage: Any, greedy: Mapping[str, str], supervisor: Any,
+              seed: int, exclude: list[int]) -> Any:
+    """Render the GIF of the first evaluation episode in a forked process (None: not possible here, or
+    no achievable seed: the figures then render it in this process, after the evaluation)."""
+    from dedsctl.learning import episode_eval as ev
+    from dedsctl.learning.episode_figures import BackgroundGif
+    from dedsctl.learning.episode_pool import can_fork
+
+    if not can_fork():
+        return None
+    seeds, _ = ev.achievable_seeds(session, ev.eval_seeds(seed, exclude), 1, ev.EvalSettings().max_draws)
+    if not seeds:
+        return None
+    names = [b.name for b in stage.program.state]
+    chooser = ev.GreedyChooser(greedy, ev.Enabled(stage.program.actions, names, supervisor),
+                               ev.episode_rng(seed, ev.GREEDY_STREAM, 0))
+    return BackgroundGif(out, opener, stage, greedy, seeds[0], chooser)
 
 
 def write_program(path: Path, stage: Any, result: Any) -> None:
