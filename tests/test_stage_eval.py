@@ -254,3 +254,21 @@ def test_policy_graph_draws_a_program_action_as_the_abstract_transition_icon(tmp
     assert f'{ALL_X} -> "program-1"' in dot
     assert '"program-1" -> "-XX" [label="50%"]' in dot and '"program-1" -> "1XX"' in dot
     assert '"1XX" -> "11X"' in dot and "reach(left_arm)-&gt;left_arm" in dot
+
+
+def test_the_background_gif_reports_back_through_its_pipe(tmp_path, monkeypatch):
+    from dedsctl.learning import episode_figures as figs
+    from dedsctl.learning.episode_pool import can_fork
+
+    if not can_fork():
+        pytest.skip("the GIF is rendered in a forked process only where os.fork exists")
+    failed = figs.BackgroundGif(tmp_path, FakeSession, toy_stage(), {}, 5, None)  # FakeWorld cannot render
+    assert [w.startswith("greedy.gif/camera.png not written:") for w in failed.wait()] == [True]
+
+    def fake_gif(gif, png, session, stage, greedy, metrics, seed, chooser=None):
+        gif.write_bytes(str(metrics["greedy_eval"]["seeds"]).encode())
+        png.write_bytes(b"png")
+
+    monkeypatch.setattr(figs, "greedy_gif", fake_gif)
+    assert figs.BackgroundGif(tmp_path, FakeSession, toy_stage(), {}, 7, None).wait() == []
+    assert (tmp_path / "greedy.gif").read_text() == "[7]" and (tmp_path / "camera.png").exists()
