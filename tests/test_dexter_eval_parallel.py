@@ -78,21 +78,25 @@ def test_parallel_evaluation_gives_the_serial_figures():
     stage = Stage(1, prog)
     greedy = {"XX": "saccade(head)->head", "1-": "track(motion)->head"}  # not the reference: it is played
 
-    def run(jobs: int) -> dict:
-        session = ShortSession(1)()
-        try:
-            out = ev.evaluate_stage(session, stage, greedy, None, 4,
-                                    ev.EvalSettings(episodes=2, cap=2, jobs=jobs), opener=ShortSession(1))
-        finally:
-            session.close()
+    session = ShortSession(1)()  # draws the achievable seeds; the episodes are played in forks
+
+    def run(jobs: int, early: bool = False) -> dict:
+        settings = ev.EvalSettings(episodes=2, cap=2, jobs=jobs)
+        pending = ev.start_evaluation(session, stage, None, 4, settings, opener=ShortSession(1))
+        if early:  # the reference and random episodes may start before the greedy policy is known
+            assert pending.start_fixed()
+        out = pending.finish(greedy)
         for v in out.values():
             assert v["jobs"] == jobs
             for k in ("wall_seconds", "eval_wall_seconds", "jobs"):
                 v.pop(k)
         return out
 
-    serial, parallel = run(1), run(2)
-    assert serial == parallel
+    try:
+        serial, parallel, early = run(1), run(2), run(2, early=True)
+    finally:
+        session.close()
+    assert serial == parallel == early
     assert serial["greedy_eval"]["episodes"] == 2 and serial["reference_eval"]["shared_with_greedy"] == 0
 
 

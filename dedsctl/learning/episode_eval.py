@@ -287,9 +287,64 @@ def evaluate_stage(
 
     ``stage`` is the episodes code's Stage (its program: predicates, actions, goal, cap); the
     reference is that program itself.  ``opener`` (picklable, e.g. a
-    :class:`~dedsctl.learning.episode_pool.SessionRecipe`) opens a session like ``session`` in a
-    worker process; without it, or with ``settings.jobs`` 1, every episode is played in ``session``.
+    :class:`~dedsctl.learning.episode_pool.SessionRecipe`) opens a session like ``session`` in
+    another process; without it every episode is played in ``session``, in order.
     """
+    pending = start_evaluation(session, stage, supervisor, run_seed, settings, exclude_seeds, is_unsafe,
+                               opener)
+    return pending.finish(greedy)
+
+
+@dataclass
+class PendingEvaluation:
+    """An evaluation whose seeds are drawn and whose workers are up; :meth:`start_fixed` plays the
+    reference and random episodes at once (they do not depend on the greedy policy: only where the
+    session the opener makes does not depend on training either), :meth:`finish` the rest."""
+
+    runner: Any  # an episode_pool.EpisodeRunner
+    seeds: list[int]
+    drawn: int
+    jobs: int
+    t0: float
+
+    def start_fixed(self) -> bool:
+        """Play the reference and random episodes now, beside whatever else runs (False: cannot here)."""
+        return bool(self.runner.start_fixed())
+
+    def cancel(self) -> None:
+        self.runner.close()
+
+    def finish(self, greedy: Mapping[str, str]) -> dict[str, dict[str, Any]]:
+        results = self.runner.finish(dict(greedy))
+        out = {}
+        for policy in POLICIES:
+            mine = sorted((r for r in results if r.policy == policy), key=lambda r: r.k)
+            out[f"{policy}_eval"] = summarise(mine)
+        out["greedy_eval"]["fallbacks"] = sum(r.fallbacks for r in results if r.policy == "greedy")
+        out["greedy_eval"]["fallback"] = FALLBACK
+        out["reference_eval"]["shared_with_greedy"] = sum(
+            r.shared for r in results if r.policy == "reference"
+        )
+        wall = round(time.perf_counter() - self.t0, 2)
+        for v in out.values():
+            v["drawn"] = self.drawn
+            v["seeds"] = [self.seeds[0], self.seeds[-1]] if self.seeds else []
+            v["jobs"] = self.jobs
+            v["eval_wall_seconds"] = wall
+        return out
+
+
+def start_evaluation(
+    session: Any,
+    stage: Any,
+    supervisor: Any,
+    run_seed: int,
+    settings: EvalSettings = EvalSettings(),
+    exclude_seeds: Iterable[int] = (),
+    is_unsafe: Callable[[str], bool] | None = None,
+    opener: Callable[[], Any] | None = None,
+) -> PendingEvaluation:
+    """Draw the evaluation's achievable seeds and start its workers (the greedy policy comes later)."""
     from dedsctl.learning import episode_pool
 
     prog = stage.program
@@ -304,20 +359,7 @@ def evaluate_stage(
     if jobs > 1:  # plain data for the workers: the supervisor's answers tabulated once
         table = EnabledTable.of(enabled, is_unsafe)
         enabled, is_unsafe = table, table.is_unsafe
-    ctx = EvalContext(stage, dict(greedy), enabled, run_seed, cap, is_unsafe)
+    ctx = EvalContext(stage, {}, enabled, run_seed, cap, is_unsafe)
     share = (lambda g: reference_repeats(ctx, g)) if settings.share_reference else (lambda g: False)
-    results = episode_pool.play_all(session, ctx, seeds, share, jobs, opener)
-    out = {}
-    for policy in POLICIES:
-        mine = sorted((r for r in results if r.policy == policy), key=lambda r: r.k)
-        out[f"{policy}_eval"] = summarise(mine)
-    out["greedy_eval"]["fallbacks"] = sum(r.fallbacks for r in results if r.policy == "greedy")
-    out["greedy_eval"]["fallback"] = FALLBACK
-    out["reference_eval"]["shared_with_greedy"] = sum(r.shared for r in results if r.policy == "reference")
-    wall = round(time.perf_counter() - t0, 2)
-    for v in out.values():
-        v["drawn"] = drawn
-        v["seeds"] = [seeds[0], seeds[-1]] if seeds else []
-        v["jobs"] = jobs
-        v["eval_wall_seconds"] = wall
-    return out
+    runner = episode_pool.EpisodeRunner(session, ctx, seeds, share, jobs, opener)
+    return PendingEvaluation(runner, seeds, drawn, jobs, t0)

@@ -8,11 +8,13 @@ reach (PyBullet's ``restoreState`` leaves the joint motors' last impulses and fl
 the child starts from a bit-identical copy of that simulator, plays, sends its result back and exits.
 A fork of a 200 MB process costs milliseconds (pages are shared until written).
 
-:func:`play_all` plays every greedy and random episode of an evaluation and, for each greedy one,
-either takes it as the reference episode (when the reference provably repeats it) or plays the
+:class:`EpisodeRunner` plays every greedy and random episode of an evaluation and, for each greedy
+one, either takes it as the reference episode (when the reference provably repeats it) or plays the
 reference too.  With ``jobs`` > 1 the episodes go to a pool of worker processes, each with its own
-unstepped session opened from a :class:`SessionRecipe`; with 1, this process forks them.  Without
-``fork`` (not POSIX) or without a recipe, episodes are played in the given session, in order.
+unstepped session opened from a :class:`SessionRecipe`, and the reference and random episodes may
+start before the greedy policy exists (:meth:`EpisodeRunner.start_fixed`: beside training, on the
+other core); with 1, this process forks them.  Without ``fork`` (not POSIX) or without a recipe,
+episodes are played in the given session, in order.
 """
 
 from __future__ import annotations
@@ -64,7 +66,8 @@ class ForkedEpisodes:
         self.session = opener()
         self.ctx = ctx
 
-    def play(self, policy: str, k: int, seed: int) -> EpisodeResult:
+    def play(self, policy: str, k: int, seed: int, greedy: Mapping[str, str] | None = None) -> EpisodeResult:
+        ctx = self.ctx if greedy is None else dataclasses.replace(self.ctx, greedy=dict(greedy))
         read, write = os.pipe()
         pid = os.fork()
         if pid == 0:  # the child: play, report, leave without running the parent's exit handlers
@@ -72,7 +75,7 @@ class ForkedEpisodes:
             try:
                 os.close(read)
                 try:
-                    payload: Any = play_task(self.session, self.ctx, policy, k, seed)
+                    payload: Any = play_task(self.session, ctx, policy, k, seed)
                 except BaseException as err:  # noqa: BLE001 - reported to the parent, raised there
                     payload = RuntimeError(f"evaluation episode {policy} {k} (seed {seed}): "
                                            f"{type(err).__name__}: {err}")
@@ -101,8 +104,8 @@ def _init(opener: Callable[[], Any], ctx: EvalContext) -> None:
     _WORKER["episodes"] = ForkedEpisodes(opener, ctx)
 
 
-def _play(policy: str, k: int, seed: int) -> EpisodeResult:
-    result: EpisodeResult = _WORKER["episodes"].play(policy, k, seed)
+def _play(policy: str, k: int, seed: int, greedy: Mapping[str, str] | None) -> EpisodeResult:
+    result: EpisodeResult = _WORKER["episodes"].play(policy, k, seed, greedy)
     return result
 
 
@@ -110,42 +113,81 @@ def _shared(greedy: EpisodeResult) -> EpisodeResult:
     return dataclasses.replace(greedy, policy="reference", shared=True, fallbacks=0, wall=0.0)
 
 
-def play_all(session: Any, ctx: EvalContext, seeds: Sequence[int], share: Callable[[EpisodeResult], bool],
-             jobs: int, opener: Callable[[], Any] | None) -> list[EpisodeResult]:
-    """Every episode of the three policies over ``seeds`` (in no particular order)."""
-    first = [(p, k, s) for p in ("greedy", "random") for k, s in enumerate(seeds)]
-    if not seeds:
-        return []
-    if opener is None or not can_fork():
-        return _serial(lambda *t: play_task(session, ctx, *t), first, share, seeds)
-    if jobs <= 1:
-        forked = ForkedEpisodes(opener, ctx)
+class EpisodeRunner:
+    """The episodes of one evaluation: played here, forked here, or in a pool of forking workers."""
+
+    def __init__(self, session: Any, ctx: EvalContext, seeds: Sequence[int],
+                 share: Callable[[EpisodeResult], bool], jobs: int, opener: Callable[[], Any] | None) -> None:
+        self.session, self.ctx, self.seeds, self.share = session, ctx, list(seeds), share
+        self.pool: ProcessPoolExecutor | None = None
+        self.forked: ForkedEpisodes | None = None
+        self.pending: set[Future[EpisodeResult]] = set()
+        self.fixed = False  # the reference and random episodes are under way
+        if opener is not None and can_fork() and self.seeds:
+            if jobs > 1:
+                mp = multiprocessing.get_context("fork")
+                self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp, initializer=_init,
+                                                initargs=(opener, ctx))
+            else:
+                self.forked = ForkedEpisodes(opener, ctx)
+
+    def start_fixed(self) -> bool:
+        """Submit the reference and random episodes now (a pool only; False: nothing started)."""
+        if self.pool is None or self.fixed:
+            return False
+        for policy in ("random", "reference"):
+            for k, s in enumerate(self.seeds):
+                self.pending.add(self.pool.submit(_play, policy, k, s, None))
+        self.fixed = True
+        return True
+
+    def finish(self, greedy: Mapping[str, str]) -> list[EpisodeResult]:
+        """Every episode of the three policies (in no particular order); the workers are shut down."""
         try:
-            return _serial(forked.play, first, share, seeds)
+            if self.pool is None:
+                return self._serial(dict(greedy))
+            return self._pooled(dict(greedy))
         finally:
-            forked.close()
-    results: list[EpisodeResult] = []
-    mp = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp, initializer=_init,
-                             initargs=(opener, ctx)) as pool:
-        pending: set[Future[EpisodeResult]] = {pool.submit(_play, *t) for t in first}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            self.close()
+
+    def close(self) -> None:
+        if self.pool is not None:
+            for fut in self.pending:
+                fut.cancel()
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = None
+        if self.forked is not None:
+            self.forked.close()
+            self.forked = None
+
+    def _serial(self, greedy: dict[str, str]) -> list[EpisodeResult]:
+        if self.forked is not None:
+            play: Callable[..., EpisodeResult] = lambda p, k, s: self.forked.play(p, k, s, greedy)  # noqa: E731
+        else:
+            ctx = dataclasses.replace(self.ctx, greedy=greedy)
+            play = lambda p, k, s: play_task(self.session, ctx, p, k, s)  # noqa: E731
+        results = [play(p, k, s) for p in ("greedy", "random") for k, s in enumerate(self.seeds)]
+        for g in [r for r in results if r.policy == "greedy"]:
+            results.append(_shared(g) if self.share(g) else play("reference", g.k, self.seeds[g.k]))
+        return results
+
+    def _pooled(self, greedy: dict[str, str]) -> list[EpisodeResult]:
+        assert self.pool is not None
+        pool = self.pool
+        policies = ("greedy",) if self.fixed else ("greedy", "random")
+        for policy in policies:
+            for k, s in enumerate(self.seeds):
+                self.pending.add(pool.submit(_play, policy, k, s, greedy if policy == "greedy" else None))
+        results: list[EpisodeResult] = []
+        while self.pending:
+            done, self.pending = wait(self.pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 r = fut.result()
                 results.append(r)
-                if r.policy != "greedy":
+                if r.policy != "greedy" or self.fixed:
                     continue
-                if share(r):
+                if self.share(r):
                     results.append(_shared(r))
                 else:
-                    pending.add(pool.submit(_play, "reference", r.k, seeds[r.k]))
-    return results
-
-
-def _serial(play: Callable[[str, int, int], EpisodeResult], first: Sequence[tuple[str, int, int]],
-            share: Callable[[EpisodeResult], bool], seeds: Sequence[int]) -> list[EpisodeResult]:
-    results = [play(*t) for t in first]
-    for g in [r for r in results if r.policy == "greedy"]:
-        results.append(_shared(g) if share(g) else play("reference", g.k, seeds[g.k]))
-    return results
+                    self.pending.add(pool.submit(_play, "reference", r.k, self.seeds[r.k], None))
+        return results

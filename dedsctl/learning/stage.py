@@ -33,7 +33,7 @@ from typing import Any
 from dedsctl.errors import UserError
 from dedsctl.fileio import atomic_write_bytes
 from dedsctl.learning import rundir
-from dedsctl.learning.episode_eval import EvalSettings, evaluate_stage
+from dedsctl.learning.episode_eval import EvalSettings, start_evaluation
 from dedsctl.learning.posture import PostureDistribution
 
 EPISODES = "episodes.jsonl"
@@ -255,29 +255,42 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
         progress(f"episode {rec.episode + 1}/{settings.episodes}: {rec.actions} actions, "
                  f"reward {rec.reward:g}")
 
+    from dedsctl.learning.episode_pool import SessionRecipe
+
+    eval_settings = EvalSettings(episodes=cfg.eval_episodes, cap=settings.cap, jobs=cfg.eval_jobs)
+
+    def is_unsafe(code: str) -> bool:
+        return not prep.supervisor.is_admissible(code)
+
+    early, planned = _start_fixed_evaluation(cfg, prep, settings, session, eval_settings, is_unsafe,
+                                             posture is None)
+    if early is not None:
+        progress("reference and random evaluation episodes started beside training")
     t_train = time.perf_counter()
-    result = train(session, prep.learning, settings, cfg.seed, on_episode)
+    try:
+        result = train(session, prep.learning, settings, cfg.seed, on_episode)
+    except BaseException:
+        if early is not None:
+            early.cancel()
+        raise
     train_seconds = time.perf_counter() - t_train
     episodes = list(result.episodes)
     steps = [s for e in episodes for s in e.steps]
     write_program(out / PROGRAM, prep.learning, result)
     progress(f"evaluating over {cfg.eval_episodes} achievable episodes (greedy, reference, random)")
     t_eval = time.perf_counter()
-    from dedsctl.learning.episode_pool import SessionRecipe
-
     weights = getattr(session.body, "saccade_weights", None) if posture is not None else None
     opener = SessionRecipe(prep.robot_yaml, stage.number, prep.programs,
                            None if weights is None else tuple(float(w) for w in weights))
     exclude = [e.seed for e in episodes]
+    if early is not None and set(exclude) != set(planned):  # training played other seeds: start again
+        early.cancel()
+        early = None
     gif = (start_gif(out, opener, session, stage, result.greedy, prep.supervisor, cfg.seed, exclude)
            if cfg.figures else None)
-    evals = evaluate_stage(
-        session, stage, result.greedy, prep.supervisor, cfg.seed,
-        EvalSettings(episodes=cfg.eval_episodes, cap=settings.cap, jobs=cfg.eval_jobs),  # training's cap
-        exclude_seeds=exclude,
-        is_unsafe=lambda code: not prep.supervisor.is_admissible(code),
-        opener=opener,
-    )
+    pending = early or start_evaluation(session, stage, prep.supervisor, cfg.seed, eval_settings, exclude,
+                                        is_unsafe, opener)
+    evals = pending.finish(result.greedy)
     eval_seconds = time.perf_counter() - t_eval
     start = "X" * len(names)
     goal_index = names.index(stage.program.goal)
@@ -310,6 +323,27 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     if gif is not None:
         metrics["warnings"] += gif.wait()
     return metrics
+
+
+def _start_fixed_evaluation(cfg: StageConfig, prep: Prepared, settings: Any, session: Any,
+                            eval_settings: EvalSettings, is_unsafe: Callable[[str], bool],
+                            independent: bool) -> tuple[Any, list[int]]:
+    """Where the evaluation's session does not depend on training (``independent``: no posture is
+    learned; the programs used are fixed) and workers are asked for, start the reference and random
+    episodes now, on the training seeds training will draw: they then run beside training."""
+    from dedsctl.learning.episode_pool import SessionRecipe
+    from dedsctl.learning.episodic import episode_seed
+
+    if not independent or cfg.eval_jobs <= 1:
+        return None, []
+    planned = [episode_seed(cfg.seed, ep) for ep in range(settings.episodes)]
+    opener = SessionRecipe(prep.robot_yaml, prep.stage.number, prep.programs)
+    early = start_evaluation(session, prep.stage, prep.supervisor, cfg.seed, eval_settings, planned,
+                             is_unsafe, opener)
+    if not early.start_fixed():
+        early.cancel()
+        return None, []
+    return early, planned
 
 
 def start_gif(out: Path, opener: Any, session: Any, stage: Any, greedy: Mapping[str, str], supervisor: Any,
