@@ -206,8 +206,9 @@ def profile_figures(stages: list[int], episodes: int, eval_episodes: int, seed: 
         prof.disable()
         acts = sum(round(out[k]["mean_actions"] * out[k]["episodes"]) for k in ("greedy_eval", "random_eval"))
         acts += round(out["reference_eval"]["mean_actions"] * out["reference_eval"]["episodes"])
+        shared = out["reference_eval"].get("shared_with_greedy", 0)
         _report(f"stage {number} evaluation (3 x {eval_episodes} episodes, {out['greedy_eval']['drawn']} "
-                f"seeds drawn, {out['reference_eval']['shared_with_greedy']} reference episodes shared)",
+                f"seeds drawn, {shared} reference episodes shared)",
                 prof, time.perf_counter() - t0, session.sim_steps - s0, acts, top)
         session.close()
 

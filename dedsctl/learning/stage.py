@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import time
 from collections import Counter
 from collections.abc import Callable, Mapping
@@ -266,7 +267,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
                                              posture is None)
     if early is not None:
         progress("reference and random evaluation episodes started beside training")
-    t_train = time.perf_counter()
+    t_train, cpu0 = time.perf_counter(), os.times()
     try:
         result = train(session, prep.learning, settings, cfg.seed, on_episode)
     except BaseException:
@@ -274,6 +275,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
             early.cancel()
         raise
     train_seconds = time.perf_counter() - t_train
+    cpu1 = os.times()
     episodes = list(result.episodes)
     steps = [s for e in episodes for s in e.steps]
     write_program(out / PROGRAM, prep.learning, result)
@@ -292,6 +294,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
                                         is_unsafe, opener)
     evals = pending.finish(result.greedy)
     eval_seconds = time.perf_counter() - t_eval
+    cpu2 = os.times()
     start = "X" * len(names)
     goal_index = names.index(stage.program.goal)
     metrics: dict[str, Any] = {
@@ -314,6 +317,10 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
         "programs_used": prep.learned,
         "train_seconds": round(train_seconds, 1),
         "eval_seconds": round(eval_seconds, 1),
+        # CPU seconds (user + system): training in this process; the evaluation's in every process it
+        # used (its workers and forks are waited for, so they are counted): a load-independent figure
+        "cpu_seconds": {"train": round(_cpu(cpu0, cpu1), 1),
+                        "eval": round(_cpu(cpu1, cpu2) + _cpu(cpu0, cpu2, children=True), 1)},
     }
     if posture is not None:
         metrics["posture"] = {**posture.summary(direction, before_bits), "learned_during_training": True}
@@ -369,6 +376,13 @@ def write_program(path: Path, stage: Any, result: Any) -> None:
     from dedsctl.learning.programfile import write_program as write
 
     write(path, stage, result)
+
+
+def _cpu(a: os.times_result, b: os.times_result, children: bool = False) -> float:
+    """User + system CPU seconds from ``a`` to ``b``: this process's, or its waited-for children's."""
+    if children:
+        return (b.children_user - a.children_user) + (b.children_system - a.children_system)
+    return (b.user - a.user) + (b.system - a.system)
 
 
 def _sha(path: str | Path) -> str | None:
