@@ -1,7 +1,8 @@
 """Train one Dexter stage with the MMI and print what it learned (docs/mmi.md).
 
     python benchmarks/mmi.py --stage 1 [--episodes 25] [--cap 20] [--seed 0] [--scope episode|lifetime]
-                             [--pay-programs] [--program NAME=RUN] [--out program.json] [--verbose]
+                             [--pay-programs] [--replay backward|none] [--program NAME=RUN]
+                             [--out program.json] [--verbose]
 
 Prints per episode (achievable, actions, reward, rewarded, success, the paid events), then the wall time,
 the rewarded and successful episodes, the program outcomes, the goal's p-hat and the greedy policy.  The
@@ -65,6 +66,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--scope", default="episode", choices=("episode", "lifetime"))
     ap.add_argument("--pay-programs", action="store_true", help="the former reading: outcomes pay")
+    ap.add_argument("--replay", default="backward", choices=("backward", "none"), help="episode replay")
     ap.add_argument("--program", action="append", default=[], help="NAME=RUN: a learned program replaces one")
     ap.add_argument("--out", help="write the learned program.json here")
     ap.add_argument("--verbose", action="store_true", help="every step of every episode")
@@ -80,7 +82,8 @@ def main() -> None:
     spec = ROOT / "specs" / f"dexter-stage{args.stage}.yaml"
     stage = load_stage(spec, programs, DEXTER / "programs.yaml")
     settings = EpisodicSettings(
-        episodes=args.episodes, cap=args.cap, catalog_scope=args.scope, pay_programs=args.pay_programs
+        episodes=args.episodes, cap=args.cap, catalog_scope=args.scope, pay_programs=args.pay_programs,
+        replay=args.replay,
     )
     session = DexterSession(load_settings(DEXTER / "robot.yaml"), stage.number, programs)
 
