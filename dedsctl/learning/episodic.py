@@ -69,7 +69,6 @@ class EpisodicSettings:
     pay_programs: bool = False  # True: a chosen program's outcome is a new entry paid to this level
     replay: str = "backward"  # backward | none: the episode's own updates replayed once, last first
 
-
     def __post_init__(self) -> None:
         for name in ("alpha", "gamma", "epsilon"):
             v = getattr(self, name)
