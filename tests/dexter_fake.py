@@ -58,6 +58,9 @@ class FakeSession:
         self.present = False
         self.closed = False
 
+    def preview(self, seed: int) -> Any:
+        return None  # a fake cannot tell what a reset will present without running it
+
     def reset(self, seed: int) -> Any:
         self.resets.append(seed)
         self.present = seed % 3 != 0

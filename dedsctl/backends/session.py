@@ -38,16 +38,27 @@ class Presentation(Protocol):
 class Experimenter(Protocol):
     """Sets up each episode (seeded) and may act on the world every control tick."""
 
+    def draw(self, rng: np.random.Generator, world: Any) -> Presentation:
+        """The seeded choice ``begin`` makes first, without touching the world (evaluation previews
+        achievable seeds with it)."""
+        ...
+
     def begin(self, world: Any, rng: np.random.Generator) -> Presentation: ...
 
     def tick(self, world: Any) -> None: ...
+
+    def idle(self, world: Any) -> bool:
+        """Whether it will not act on the world again this episode (False when it cannot tell): a
+        world at rest with an idle experimenter lets an action end early (the runtime's quiescence)."""
+        ...
 
 
 class EpisodicSession:
     """One stage of an episodic robot: world, body, experimenter and runtime.
 
     ``world`` is a :class:`~dedsctl.control.world.World` that also has ``tick_hooks`` (called every
-    control tick), ``rng`` (sensor noise), ``time_step``, ``step(n)`` and ``close()``.
+    control tick), ``idle_checks`` (all must hold for :meth:`~dedsctl.control.world.World.at_rest`),
+    ``rng`` (sensor noise), ``time_step``, ``step(n)`` and ``close()``.
     """
 
     def __init__(
@@ -66,9 +77,7 @@ class EpisodicSession:
         self.body = body
         self.experimenter = experimenter
         self.world.tick_hooks.append(self.experimenter.tick)
-        if hasattr(self.world, "idle_checks"):  # an experimenter that cannot say it is idle never is
-            idle = getattr(self.experimenter, "idle", None)
-            self.world.idle_checks.append((lambda: bool(idle(self.world))) if idle else (lambda: False))
+        self.world.idle_checks.append(lambda: bool(self.experimenter.idle(self.world)))
         self.runtime = Runtime(self.world, self.body, (), execution)
         self.present_settle = present_settle  # s the presented objects are given to come to rest
         self.outcomes: dict[str, P] = {}
@@ -96,11 +105,9 @@ class EpisodicSession:
         what ``reset(seed)`` presents when nothing used the episode's generator before it, which a
         reset checks (the generator's state is unchanged by the robot's own reset) -- so evaluation
         finds its achievable seeds without simulating the rest."""
-        draw = getattr(self.experimenter, "draw", None)
-        if draw is None or not self._draws_first:
+        if not self._draws_first:
             return None
-        result: Presentation = draw(np.random.default_rng(seed), self.world)
-        return result
+        return self.experimenter.draw(np.random.default_rng(seed), self.world)
 
     def observe(self, predicates: Sequence[PredicateBinding]) -> dict[str, str]:
         state = self.world.snapshot()

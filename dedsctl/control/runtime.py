@@ -151,7 +151,6 @@ class Runtime:
         # a world that can tell it is at rest (and no agent will act on it) lets an action end once its
         # references have been held for conv_window: the rest of the timeout could move them by at
         # most REST_STEP per tick
-        at_rest = getattr(world, "at_rest", None)
         rest, quiescent = 0.0, False
         while t < ex.timeout:
             terms = [law.term(state, cmd, dt) for law in laws]
@@ -170,7 +169,7 @@ class Runtime:
             if laws[0].converged(t, state, cmd) is PredicateValue.CONVERGED:
                 converged = True
                 break
-            rest = rest + dt if at_rest is not None and held and at_rest() else 0.0
+            rest = rest + dt if held and world.at_rest() else 0.0
             if rest >= ex.conv_window - 1e-9 and t >= ex.min_time:
                 quiescent = True
                 break

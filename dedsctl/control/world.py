@@ -95,6 +95,12 @@ class World(Protocol):
         """Advance the physics by ``n`` steps."""
         ...
 
+    def at_rest(self) -> bool:
+        """Whether held references would leave this world where it is: every body at rest and no other
+        agent about to act.  A world that cannot tell answers False (its actions then run to their
+        convergence event or timeout); the runtime ends an action early only on True."""
+        ...
+
     def reset(self, configuration: Configuration) -> None:
         """Teleport the robot to ``configuration`` at rest (time restarts at 0)."""
         ...

@@ -52,6 +52,10 @@ class Session(Protocol):
 
     def reset(self, seed: int) -> Any: ...
 
+    def preview(self, seed: int) -> Any:
+        """What ``reset(seed)`` will present without simulating it, or None when it cannot tell."""
+        ...
+
 
 @dataclass(frozen=True)
 class EvalSettings:
@@ -164,12 +168,11 @@ def achievable_seeds(session: Session, seeds: Iterable[int], n: int, max_draws: 
     its reset would present) no physics is run; otherwise the seed is reset."""
     found: list[int] = []
     drawn = 0
-    preview = getattr(session, "preview", None)
     for s in seeds:
         if len(found) >= n or drawn >= max_draws:
             break
         drawn += 1
-        shown = preview(s) if preview is not None else None
+        shown = session.preview(s)
         if shown is None:
             shown = session.reset(s)
         if shown.achievable:

@@ -241,7 +241,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     if stage.number == 1:
         posture = PostureDistribution(session.body.saccade_postures)
         session.body.saccade_weights = posture.weights
-        raw = getattr(getattr(session, "settings", None), "raw", {}) or {}
+        raw = session.settings.raw or {}
         direction = ((raw.get("experimenter") or {}).get("stage1") or {}).get("direction")
     before_bits = posture.entropy_bits() if posture is not None else 0.0
     lines: list[bytes] = []
@@ -281,7 +281,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     write_program(out / PROGRAM, prep.learning, result)
     progress(f"evaluating over {cfg.eval_episodes} achievable episodes (greedy, reference, random)")
     t_eval = time.perf_counter()
-    weights = getattr(session.body, "saccade_weights", None) if posture is not None else None
+    weights = posture.weights if posture is not None else None
     opener = SessionRecipe(prep.robot_yaml, stage.number, prep.programs,
                            None if weights is None else tuple(float(w) for w in weights))
     exclude = [e.seed for e in episodes]

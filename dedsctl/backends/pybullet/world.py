@@ -139,6 +139,11 @@ class PyBulletWorld:
             pb.stepSimulation(physicsClientId=self.client)
         self.steps += n
 
+    def at_rest(self) -> bool:
+        """Never claimed: the quadruped's actions end at their convergence event or timeout, as the gait
+        figures of docs/robot.md were measured (its settle window already follows touch-down)."""
+        return False
+
     def reset(self, configuration: Configuration) -> None:
         c = self.client
         cy, sy = np.cos(configuration.base_yaw / 2), np.sin(configuration.base_yaw / 2)
