@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import time
 from collections import Counter
 from collections.abc import Callable, Mapping
@@ -33,7 +34,7 @@ from typing import Any
 from dedsctl.errors import UserError
 from dedsctl.fileio import atomic_write_bytes
 from dedsctl.learning import rundir
-from dedsctl.learning.episode_eval import EvalSettings, evaluate_stage
+from dedsctl.learning.episode_eval import EvalSettings, start_evaluation
 from dedsctl.learning.posture import PostureDistribution
 
 EPISODES = "episodes.jsonl"
@@ -55,6 +56,7 @@ class StageConfig:
     eval_episodes: int = 50
     force: bool = False
     figures: bool = True  # the camera snapshot and the GIF need rendering (seconds)
+    eval_jobs: int = 1  # worker processes playing the evaluation episodes (same results as 1)
     learning: dict[str, Any] = field(default_factory=dict)  # EpisodicSettings fields beyond episodes
 
 
@@ -239,7 +241,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     if stage.number == 1:
         posture = PostureDistribution(session.body.saccade_postures)
         session.body.saccade_weights = posture.weights
-        raw = getattr(getattr(session, "settings", None), "raw", {}) or {}
+        raw = session.settings.raw or {}
         direction = ((raw.get("experimenter") or {}).get("stage1") or {}).get("direction")
     before_bits = posture.entropy_bits() if posture is not None else 0.0
     lines: list[bytes] = []
@@ -254,21 +256,45 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
         progress(f"episode {rec.episode + 1}/{settings.episodes}: {rec.actions} actions, "
                  f"reward {rec.reward:g}")
 
-    t_train = time.perf_counter()
-    result = train(session, prep.learning, settings, cfg.seed, on_episode)
+    from dedsctl.learning.episode_pool import SessionRecipe
+
+    eval_settings = EvalSettings(episodes=cfg.eval_episodes, cap=settings.cap, jobs=cfg.eval_jobs)
+
+    def is_unsafe(code: str) -> bool:
+        return not prep.supervisor.is_admissible(code)
+
+    early, planned = _start_fixed_evaluation(cfg, prep, settings, session, eval_settings, is_unsafe,
+                                             posture is None)
+    if early is not None:
+        progress("reference and random evaluation episodes started beside training")
+    t_train, cpu0 = time.perf_counter(), os.times()
+    try:
+        result = train(session, prep.learning, settings, cfg.seed, on_episode)
+    except BaseException:
+        if early is not None:
+            early.cancel()
+        raise
     train_seconds = time.perf_counter() - t_train
+    cpu1 = os.times()
     episodes = list(result.episodes)
     steps = [s for e in episodes for s in e.steps]
     write_program(out / PROGRAM, prep.learning, result)
     progress(f"evaluating over {cfg.eval_episodes} achievable episodes (greedy, reference, random)")
     t_eval = time.perf_counter()
-    evals = evaluate_stage(
-        session, stage, result.greedy, prep.supervisor, cfg.seed,
-        EvalSettings(episodes=cfg.eval_episodes, cap=settings.cap),  # the level's cap, as in training
-        exclude_seeds=[e.seed for e in episodes],
-        is_unsafe=lambda code: not prep.supervisor.is_admissible(code),
-    )
+    weights = posture.weights if posture is not None else None
+    opener = SessionRecipe(prep.robot_yaml, stage.number, prep.programs,
+                           None if weights is None else tuple(float(w) for w in weights))
+    exclude = [e.seed for e in episodes]
+    if early is not None and set(exclude) != set(planned):  # training played other seeds: start again
+        early.cancel()
+        early = None
+    gif = (start_gif(out, opener, session, stage, result.greedy, prep.supervisor, cfg.seed, exclude)
+           if cfg.figures else None)
+    pending = early or start_evaluation(session, stage, prep.supervisor, cfg.seed, eval_settings, exclude,
+                                        is_unsafe, opener)
+    evals = pending.finish(result.greedy)
     eval_seconds = time.perf_counter() - t_eval
+    cpu2 = os.times()
     start = "X" * len(names)
     goal_index = names.index(stage.program.goal)
     metrics: dict[str, Any] = {
@@ -291,19 +317,72 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
         "programs_used": prep.learned,
         "train_seconds": round(train_seconds, 1),
         "eval_seconds": round(eval_seconds, 1),
+        # CPU seconds (user + system): training in this process; the evaluation's in every process it
+        # used (its workers and forks are waited for, so they are counted): a load-independent figure
+        "cpu_seconds": {"train": round(_cpu(cpu0, cpu1), 1),
+                        "eval": round(_cpu(cpu1, cpu2) + _cpu(cpu0, cpu2, children=True), 1)},
     }
     if posture is not None:
         metrics["posture"] = {**posture.summary(direction, before_bits), "learned_during_training": True}
     progress("figures")
     metrics["warnings"] = figs.write_all(out, metrics, episodes, steps, session, stage, result.greedy,
-                                         cfg.seed, render=cfg.figures)
+                                         cfg.seed, render=cfg.figures and gif is None)
+    if gif is not None:
+        metrics["warnings"] += gif.wait()
     return metrics
+
+
+def _start_fixed_evaluation(cfg: StageConfig, prep: Prepared, settings: Any, session: Any,
+                            eval_settings: EvalSettings, is_unsafe: Callable[[str], bool],
+                            independent: bool) -> tuple[Any, list[int]]:
+    """Where the evaluation's session does not depend on training (``independent``: no posture is
+    learned; the programs used are fixed) and workers are asked for, start the reference and random
+    episodes now, on the training seeds training will draw: they then run beside training."""
+    from dedsctl.learning.episode_pool import SessionRecipe
+    from dedsctl.learning.episodic import episode_seed
+
+    if not independent or cfg.eval_jobs <= 1:
+        return None, []
+    planned = [episode_seed(cfg.seed, ep) for ep in range(settings.episodes)]
+    opener = SessionRecipe(prep.robot_yaml, prep.stage.number, prep.programs)
+    early = start_evaluation(session, prep.stage, prep.supervisor, cfg.seed, eval_settings, planned,
+                             is_unsafe, opener)
+    if not early.start_fixed():
+        early.cancel()
+        return None, []
+    return early, planned
+
+
+def start_gif(out: Path, opener: Any, session: Any, stage: Any, greedy: Mapping[str, str], supervisor: Any,
+              seed: int, exclude: list[int]) -> Any:
+    """Render the GIF of the first evaluation episode in a forked process (None: not possible here, or
+    no achievable seed: the figures then render it in this process, after the evaluation)."""
+    from dedsctl.learning import episode_eval as ev
+    from dedsctl.learning.episode_figures import BackgroundGif
+    from dedsctl.learning.episode_pool import can_fork
+
+    if not can_fork():
+        return None
+    seeds, _ = ev.achievable_seeds(session, ev.eval_seeds(seed, exclude), 1, ev.EvalSettings().max_draws)
+    if not seeds:
+        return None
+    names = [b.name for b in stage.program.state]
+    chooser = ev.GreedyChooser(greedy, ev.Enabled(stage.program.actions, names, supervisor),
+                               ev.episode_rng(seed, ev.GREEDY_STREAM, 0))
+    return BackgroundGif(out, opener, stage, greedy, seeds[0], chooser)
 
 
 def write_program(path: Path, stage: Any, result: Any) -> None:
     from dedsctl.learning.programfile import write_program as write
 
     write(path, stage, result)
+
+
+def _cpu(a: os.times_result, b: os.times_result, children: bool = False) -> float:
+    """User + system CPU seconds from ``a`` to ``b``: this process's, or its waited-for children's."""
+    if children:
+        return (b.children_user - a.children_user) + (b.children_system - a.children_system)
+    return (b.user - a.user) + (b.system - a.system)
 
 
 def _sha(path: str | Path) -> str | None:
