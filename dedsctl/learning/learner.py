@@ -97,6 +97,10 @@ class LearnerConfig(BaseModel):
         description="reward per step an unknown pair is assumed to pay (None: best seen + span seen)",
     )
     ucb_c: float = Field(0.5, ge=0.0, description="ucb: bonus c·(reward span)/√n(x,a)")
+    confirm: int = Field(
+        1, ge=1, description="rmax / ucb: a pair the greedy policy takes from the start state counts as "
+        "unknown (optimism walks back to it) until it was tried this many times",
+    )
     gait_rate: float = Field(
         0.324,
         description="steps_to_gait: the greedy policy's long-run rate on the model that counts as the gait",
@@ -294,13 +298,22 @@ class Learner:
         starts there); None re-plans everything.
         """
         cfg = self.config
-        opt = optimism_for(cfg.explore, self.model, cfg.gamma, cfg.rmax_known, cfg.rmax_reward, cfg.ucb_c)
         if self.planner.method == "none":  # an explicit plan() without a planner: one full value iteration
             planner = Planner("vi", cfg.gamma, self._terminal, self.actions.names)
             planner.update(self.model, None, None)
             self.model.assign_q3(planner.exploitation_q3(self.model))
             return
-        self.planner.update(self.model, changed, opt)
+        self.planner.update_exploitation(self.model, changed)
+        unconfirmed: frozenset[tuple[str, str]] = frozenset()
+        if cfg.explore != "egreedy" and cfg.confirm > 1 and self.start_state is not None:
+            unconfirmed = frozenset(
+                p for p in self.planner.greedy_pairs(self.model, self.start_state)
+                if self.model.count(*p) < cfg.confirm
+            )
+        opt = optimism_for(
+            cfg.explore, self.model, cfg.gamma, cfg.rmax_known, cfg.rmax_reward, cfg.ucb_c, unconfirmed
+        )
+        self.planner.update_optimism(self.model, changed, opt)
         self.model.assign_q3(self.planner.exploitation_q3(self.model))
 
     def _best_long_run_policy(self) -> dict[str, str]:
