@@ -13,11 +13,11 @@ together -- so the transition frequencies *and* the reward noise of each (x, a, 
 measured ones, not their means.  The physics is not Markov in the predicate state: a leg
 moves from the posture the previous action left, so the same (x, a) turns 0.39 ± 0.01 rad
 inside the gait cycle and anything from −0.02 to 0.5 when entered from elsewhere.  So the
-draw is conditioned on the previous step, as recorded: if the pooled runs executed (x, a)
-at least ``CONTEXT_MIN`` times right after the same previous (state, action), the draw is
-among those; otherwise among the steps of (x, a) whose own context was that rare (a first
-try from an unusual posture), or all of them if there are none.  Few recorded steps are not
-a distribution: a self-loop recorded once at +0.29 rad would turn 0.29 every time it is
+draw is conditioned on a coarse context, as recorded: whether the previous step turned at
+least ``TURNED`` rad (the legs are then in a turning posture, whichever cycle the run used).
+If the pooled runs executed (x, a) at least ``CONTEXT_MIN`` times in that context, the draw
+is among those; otherwise among all steps of (x, a).  Few recorded steps are not a
+distribution: a self-loop recorded once at +0.29 rad would turn 0.29 every time it is
 repeated.  So with probability ``PRIOR / (n + PRIOR)`` (n the recorded steps drawn from) the
 step is drawn as an unrecorded one (below) -- a smoothed bootstrap whose prior is "what
 trying something new did".  A pair no run ever tried (rare: the pooled runs tried most
@@ -61,8 +61,10 @@ METHODS: dict[str, dict[str, Any]] = {
 }
 
 
-#: A previous (state, action) with at least this many recorded steps of (x, a) after it is its own context.
+#: A context with at least this many recorded steps of (x, a) is drawn from on its own.
 CONTEXT_MIN = 3
+#: The context: did the previous step turn at least this much (rad, either task's direction)?
+TURNED = 0.2
 #: Weight, in recorded steps, of the "untried pair" draw mixed into every (x, a)'s recorded steps.
 PRIOR = 1.0
 
@@ -77,7 +79,7 @@ class SurrogateBackend:
         self.pool = pool
         self.context = context
         self.prior = prior
-        self.prev: tuple[str, str] | None = None
+        self.turned = False
         self.supervisor = supervisor
         self.start = start
         self.yaw_pool = yaw_pool
@@ -89,7 +91,7 @@ class SurrogateBackend:
         if seed is not None:
             self.rng = np.random.default_rng(seed + 7_777)
         self.state = self.start
-        self.prev = None
+        self.turned = False
         return self.observe()
 
     def observe(self) -> Observation:
@@ -97,11 +99,8 @@ class SurrogateBackend:
 
     def execute(self, composite: Any) -> StepResult:
         x, a = self.state, composite.name
-        recs = self.pool.get((*self.prev, x, a)) if self.prev is not None and self.context else None
-        if not recs and self.context:
-            recs = self.pool.get(("rare", x, a))
+        recs = self.pool.get((self.turned, x, a)) if self.context else None
         recs = recs or self.pool.get((x, a))
-        self.prev = (x, a)
         if recs and self.rng.random() >= self.prior / (len(recs) + self.prior):
             r = recs[int(self.rng.integers(len(recs)))]
             y, yaw, h, tilt, fell = r["next_state"], r["yaw_change"], r["body_height"], r["tilt"], r["fell"]
@@ -112,6 +111,7 @@ class SurrogateBackend:
             yaw = float(self.yaw_pool[int(self.rng.integers(len(self.yaw_pool)))])
             h, tilt, fell = 0.12, 0.0, False
         self.state = y
+        self.turned = abs(float(yaw)) >= TURNED
         return StepResult(state=x, action=a, next_state=y, yaw_change=float(yaw), body_height=float(h),
                           tilt=float(tilt), converged=True, fell=bool(fell), sim_steps=0, wall_time=0.0)
 
@@ -122,9 +122,8 @@ class SurrogateBackend:
 def load_pool(runs: Sequence[Path]) -> tuple[Pool, str, np.ndarray]:
     """Every recorded step of the runs (and their trial-NN children) by (state, action), by context too.
 
-    Keys: (x, a) -- all steps; (px, pa, x, a) -- the steps right after (px, pa) when there are at
-    least CONTEXT_MIN of them; ("rare", x, a) -- the steps of (x, a) after any rarer context
-    (including the first step after a reset).
+    Keys: (x, a) -- all steps; (turned, x, a) -- the steps after a step that did (not) turn
+    TURNED rad, when there are at least CONTEXT_MIN of them (a reset counts as not turned).
     """
     dirs: list[Path] = []
     for r in runs:
@@ -140,20 +139,18 @@ def load_pool(runs: Sequence[Path]) -> tuple[Pool, str, np.ndarray]:
         seen: set[tuple[str, str]] = set()
         steps = json.loads((d / "metrics.json").read_text())["steps"]
         starts.add(steps[0]["state"])
-        prev: tuple[str, str] = ("reset", "reset")
+        turned = False
         for s in steps:
             keep = {k: s[k] for k in ("next_state", "yaw_change", "body_height", "tilt", "fell")}
             pool.setdefault((s["state"], s["action"]), []).append(keep)
-            ctx.setdefault((*prev, s["state"], s["action"]), []).append(keep)
+            ctx.setdefault((turned, s["state"], s["action"]), []).append(keep)
             if (s["state"], s["action"]) not in seen:
                 seen.add((s["state"], s["action"]))
                 yaws.append(s["yaw_change"])
-            prev = ("reset", "reset") if s.get("reset") else (s["state"], s["action"])
+            turned = not s.get("reset") and abs(s["yaw_change"]) >= TURNED
     for key, recs in ctx.items():
-        if len(recs) >= CONTEXT_MIN and key[0] != "reset":
+        if len(recs) >= CONTEXT_MIN:
             pool[key] = recs
-        else:
-            pool.setdefault(("rare", *key[2:]), []).extend(recs)
     if len(starts) != 1:
         raise SystemExit(f"the runs start in different states: {sorted(starts)}")
     return pool, starts.pop(), np.asarray(yaws)

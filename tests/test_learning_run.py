@@ -277,3 +277,24 @@ def test_quadruped_supervisor_with_fake_backend(tmp_path, quadruped):
     enabled = {x: {c.name for c in quadruped.enabled(x)} for x in quadruped.states}
     assert all(r["action"] in enabled[r["state"]] for r in lr.records)
     assert 0.0 < s["unobserved_transition_fraction"] < 1.0
+
+
+def test_transfer_carries_counts_and_measurements_and_reprices_every_triple(tmp_path):
+    """--model: p̂ counts and measured yaw carry over; rewards are re-derived for the new task, not copied."""
+    src = tmp_path / "ccw"
+    learner, actions = _start(src)
+    runmod.execute(src, learner)
+    lr = new_run(tmp_path / "cw", backend=ToyBackend(), actions=actions, task=get_task("turn-cw"),
+                 config=_config(), robot="toy", spec_path=None, transfer_from=src, offline=False)
+    source = learner.model
+    assert lr.model.n_observations == source.n_observations > 0
+    for x, a, y, n in source.triples():
+        assert lr.model.count(x, a, y) == n
+        yaw = source.mean_measurements(x, a, y)["yaw_change"]
+        assert lr.model.mean_measurements(x, a, y)["yaw_change"] == pytest.approx(yaw)
+        # turn-ccw paid the yaw change; turn-cw pays its negative on the same measured outcome
+        assert source.mean_reward(x, a, y) == pytest.approx(yaw)
+        assert lr.model.mean_reward(x, a, y) == pytest.approx(-yaw)
+    # what the new run starts from is on disk before its first step (its step-0 checkpoint)
+    ck = read_json(tmp_path / "cw" / "checkpoint.json")
+    assert sum(r["count"] for r in ck["model"]["transitions"]) == source.n_observations

@@ -97,6 +97,10 @@ class LearnerConfig(BaseModel):
         description="reward per step an unknown pair is assumed to pay (None: best seen + span seen)",
     )
     ucb_c: float = Field(0.5, ge=0.0, description="ucb: bonus c·(reward span)/√n(x,a)")
+    optimism_through_decay: bool = Field(
+        True, description="rmax / ucb: every step of the ε decay is optimistic (then the floor's share); "
+        "False: a step is optimistic with probability ε throughout, greedy otherwise",
+    )
     confirm: int = Field(
         1, ge=1, description="rmax / ucb: a pair the greedy policy takes from the start state counts as "
         "unknown (optimism walks back to it) until it was tried this many times",
@@ -151,6 +155,8 @@ class Learner:
         self.resets = 0
         self.resumes: list[int] = []
         self._terminal_cache: dict[str, bool] = {}
+        # the greedy policy's pairs from the start state, while some are unconfirmed (see plan())
+        self.candidate: dict[str, str] = {}
         self.planner = Planner(config.plan, config.gamma, self._terminal, actions.names, config.sweep_budget)
 
     def _terminal(self, s: str) -> bool:
@@ -217,11 +223,15 @@ class Learner:
             return self.frozen_policy[x], False
         if self.config.explore != "egreedy":
             # optimism all the way down the ε decay, then at the floor's rate (see the module docstring)
-            if self.step_index < self.config.schedule.decay_steps or (
+            through = self.config.optimism_through_decay
+            if (through and self.step_index < self.config.schedule.decay_steps) or (
                 epsilon > 0.0 and self.rng.random() < epsilon
             ):
                 if self.planner.optimism is None:
                     self.plan()
+                walk = self.candidate.get(x)  # confirm the candidate gait first (config.confirm)
+                if walk is not None:
+                    return walk, False
                 return self.planner.optimistic_choice(self.model, x, names, self.rng), True
             return self.model.greedy(x, names, self.rng), False
         if epsilon > 0.0 and self.rng.random() < epsilon:
@@ -305,11 +315,12 @@ class Learner:
             return
         self.planner.update_exploitation(self.model, changed)
         unconfirmed: frozenset[tuple[str, str]] = frozenset()
+        self.candidate = {}
         if cfg.explore != "egreedy" and cfg.confirm > 1 and self.start_state is not None:
-            unconfirmed = frozenset(
-                p for p in self.planner.greedy_pairs(self.model, self.start_state)
-                if self.model.count(*p) < cfg.confirm
-            )
+            chain = self.planner.greedy_pairs(self.model, self.start_state)
+            unconfirmed = frozenset(p for p in chain if self.model.count(*p) < cfg.confirm)
+            if unconfirmed:
+                self.candidate = self.planner.walk_to(self.model, unconfirmed)
         opt = optimism_for(
             cfg.explore, self.model, cfg.gamma, cfg.rmax_known, cfg.rmax_reward, cfg.ucb_c, unconfirmed
         )

@@ -150,6 +150,36 @@ class Planner:
                     queued.append(y)
         return out
 
+    def walk_to(self, model: TransitionModel, targets: frozenset[tuple[str, str]]) -> dict[str, str]:
+        """Where a walk on tried pairs reaches one of ``targets`` soon: state -> the action to take.
+
+        The values are the discounted probability of reaching a target pair (value iteration
+        with reward 0, a target pair worth 1, untried pairs left out), and a state is kept only
+        if that value is at least γ^(number of model states): a walk longer than the model has
+        states, or an improbable one, is not worth it -- exploring on is.
+        """
+        tried: dict[str, list[str]] = {}
+        for x, a in model.pairs():
+            tried.setdefault(x, []).append(a)
+        ok = {x: [a for a in self.allowed(x) if a in set(acts)] for x, acts in tried.items()}
+        vi = value_iteration(
+            model, self.gamma, lambda _x, _a, _y: 0.0, is_terminal=self.is_terminal,
+            allowed=lambda x: ok.get(x, []), optimism=Optimism(1.0, 1, 0.0, targets),
+        )
+        least = self.gamma ** len(vi.v)
+        out: dict[str, str] = {}
+        for x, acts in ok.items():
+            if self.is_terminal(x):
+                continue
+            best, val = None, least
+            for a in acts:
+                q = 1.0 if (x, a) in targets else vi.q.get((x, a), 0.0)
+                if q >= val:
+                    best, val = a, q
+            if best is not None:
+                out[x] = best
+        return out
+
     # ------------------------------------------------------------------ planning
     def update(self, model: TransitionModel, changed: str | None, optimism: Optimism | None) -> None:
         """Re-plan after the model changed at state ``changed`` (None: everything may have changed)."""
