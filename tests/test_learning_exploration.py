@@ -156,21 +156,6 @@ def test_optimism_finds_the_best_cycle_behind_the_deceptive_loop(explore, plan, 
     assert all(lr.frozen_policy[x] == LOCK_KEY[x] for x in LOCK_RING)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_confirm_retakes_the_greedy_cycle_until_it_is_tried_enough(seed):
-    """confirm=3: by the evaluation every pair of the greedy cycle was tried at least 3 times, and the
-    lock's ring is still found; confirm=1 (the default) leaves pairs of it tried once."""
-    lr, s = _lock_run("ucb", "vi", seed, confirm=3)
-    assert s["gait_found"] and s["eval_rad_per_step"] >= 0.30 and s["safety_violations"] == 0
-    learning = [r for r in lr.records if not r["evaluation"]]
-    tries: dict[tuple[str, str], int] = {}
-    for r in learning:
-        tries[(r["state"], r["action"])] = tries.get((r["state"], r["action"]), 0) + 1
-    ring = [(x, LOCK_KEY[x]) for x in LOCK_RING]
-    assert min(tries.get(p, 0) for p in ring) >= 3, {p: tries.get(p, 0) for p in ring}
-    assert lr.candidate == {} or all(lr.model.count(*p) >= 3 for p in lr.candidate.items())
-
-
 def test_optimism_through_decay_off_mixes_greedy_steps_into_the_decay():
     lr, _ = _lock_run("ucb", "vi", 0, optimism_through_decay=False)
     decay = lr.records[: lr.config.schedule.decay_steps]

@@ -101,10 +101,6 @@ class LearnerConfig(BaseModel):
         True, description="rmax / ucb: every step of the ε decay is optimistic (then the floor's share); "
         "False: a step is optimistic with probability ε throughout, greedy otherwise",
     )
-    confirm: int = Field(
-        1, ge=1, description="rmax / ucb: a pair the greedy policy takes from the start state counts as "
-        "unknown (optimism walks back to it) until it was tried this many times",
-    )
     gait_rate: float = Field(
         0.324,
         description="steps_to_gait: the greedy policy's long-run rate on the model that counts as the gait",
@@ -155,8 +151,6 @@ class Learner:
         self.resets = 0
         self.resumes: list[int] = []
         self._terminal_cache: dict[str, bool] = {}
-        # the greedy policy's pairs from the start state, while some are unconfirmed (see plan())
-        self.candidate: dict[str, str] = {}
         self.planner = Planner(config.plan, config.gamma, self._terminal, actions.names, config.sweep_budget)
 
     def _terminal(self, s: str) -> bool:
@@ -229,9 +223,6 @@ class Learner:
             ):
                 if self.planner.optimism is None:
                     self.plan()
-                walk = self.candidate.get(x)  # confirm the candidate gait first (config.confirm)
-                if walk is not None:
-                    return walk, False
                 return self.planner.optimistic_choice(self.model, x, names, self.rng), True
             return self.model.greedy(x, names, self.rng), False
         if epsilon > 0.0 and self.rng.random() < epsilon:
@@ -313,18 +304,8 @@ class Learner:
             planner.update(self.model, None, None)
             self.model.assign_q3(planner.exploitation_q3(self.model))
             return
-        self.planner.update_exploitation(self.model, changed)
-        unconfirmed: frozenset[tuple[str, str]] = frozenset()
-        self.candidate = {}
-        if cfg.explore != "egreedy" and cfg.confirm > 1 and self.start_state is not None:
-            chain = self.planner.greedy_pairs(self.model, self.start_state)
-            unconfirmed = frozenset(p for p in chain if self.model.count(*p) < cfg.confirm)
-            if unconfirmed:
-                self.candidate = self.planner.walk_to(self.model, unconfirmed)
-        opt = optimism_for(
-            cfg.explore, self.model, cfg.gamma, cfg.rmax_known, cfg.rmax_reward, cfg.ucb_c, unconfirmed
-        )
-        self.planner.update_optimism(self.model, changed, opt)
+        opt = optimism_for(cfg.explore, self.model, cfg.gamma, cfg.rmax_known, cfg.rmax_reward, cfg.ucb_c)
+        self.planner.update(self.model, changed, opt)
         self.model.assign_q3(self.planner.exploitation_q3(self.model))
 
     def _best_long_run_policy(self) -> dict[str, str]:

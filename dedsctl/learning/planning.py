@@ -41,13 +41,7 @@ SWEEP_THETA = 1e-4
 
 
 def optimism_for(
-    method: ExploreMethod,
-    model: TransitionModel,
-    gamma: float,
-    known: int,
-    r_max: float | None,
-    ucb_c: float,
-    unconfirmed: frozenset[tuple[str, str]] = frozenset(),
+    method: ExploreMethod, model: TransitionModel, gamma: float, known: int, r_max: float | None, ucb_c: float
 ) -> Optimism | None:
     """The optimism of exploration ``method`` on the model as it is now (None for ε-greedy).
 
@@ -57,8 +51,7 @@ def optimism_for(
     "the best seen" is not one -- if the best seen is a self-loop, repeating it is worth as
     much as any unknown pair and the agent never pays the way to them (the deceptive loop).
     MBIE-EB's bonus is ``ucb_c`` times that span, over √n(x, a); an unknown pair then pays
-    R_max plus the first bonus.  ``unconfirmed`` pairs count as unknown however often they
-    were tried (:func:`unconfirmed_pairs`).
+    R_max plus the first bonus.
     """
     if method == "egreedy":
         return None
@@ -69,10 +62,7 @@ def optimism_for(
     # An unknown pair is at least as good as a known pair with its first bonus, or the bonus of
     # a rarely tried self-loop would outbid every untried action.
     return Optimism(
-        unknown_value=(best + bonus) / (1.0 - gamma),
-        known=known if method == "rmax" else 1,
-        bonus=bonus,
-        unconfirmed=unconfirmed,
+        unknown_value=(best + bonus) / (1.0 - gamma), known=known if method == "rmax" else 1, bonus=bonus
     )
 
 
@@ -101,7 +91,7 @@ class Planner:
         """Σ_y p̂(x, a, y) [r̄ + γ V(y)] (+ bonus; unknown pairs: the optimistic value)."""
         opt = self.optimism if optimistic else None
         n = model.count(x, a)
-        if opt is not None and opt.is_unknown(x, a, n):
+        if opt is not None and n < opt.known:
             return opt.unknown_value
         v = self.v_opt if optimistic else self.v
         extra = opt.bonus / np.sqrt(n) if opt is not None and opt.bonus and n else 0.0
@@ -125,81 +115,15 @@ class Planner:
         ties = ties[counts == counts.min()]
         return names[int(ties[int(rng.integers(len(ties)))])]
 
-    def greedy_pairs(self, model: TransitionModel, start: str) -> list[tuple[str, str]]:
-        """The pairs the exploitation-greedy policy takes in the states it reaches from ``start`` on p̂.
-
-        Unsafe (terminal) states reset to ``start`` and add nothing.  Ties go to the first
-        action in ``allowed`` order, as the frozen policy's name order would not matter here:
-        every tied pair is equally a candidate.
-        """
-        out: list[tuple[str, str]] = []
-        seen = {start}
-        queued = [start]
-        while queued:
-            x = queued.pop()
-            if self.is_terminal(x):
-                continue
-            tried = [a for a in self.allowed(x) if model.count(x, a)]
-            if not tried:
-                continue
-            a = max(tried, key=lambda b: self.q_value(model, x, b))
-            out.append((x, a))
-            for y in model.p_hat(x, a):
-                if y not in seen:
-                    seen.add(y)
-                    queued.append(y)
-        return out
-
-    def walk_to(self, model: TransitionModel, targets: frozenset[tuple[str, str]]) -> dict[str, str]:
-        """Where a walk on tried pairs reaches one of ``targets`` soon: state -> the action to take.
-
-        The values are the discounted probability of reaching a target pair (value iteration
-        with reward 0, a target pair worth 1, untried pairs left out), and a state is kept only
-        if that value is at least γ^(number of model states): a walk longer than the model has
-        states, or an improbable one, is not worth it -- exploring on is.
-        """
-        tried: dict[str, list[str]] = {}
-        for x, a in model.pairs():
-            tried.setdefault(x, []).append(a)
-        ok = {x: [a for a in self.allowed(x) if a in set(acts)] for x, acts in tried.items()}
-        vi = value_iteration(
-            model, self.gamma, lambda _x, _a, _y: 0.0, is_terminal=self.is_terminal,
-            allowed=lambda x: ok.get(x, []), optimism=Optimism(1.0, 1, 0.0, targets),
-        )
-        least = self.gamma ** len(vi.v)
-        out: dict[str, str] = {}
-        for x, acts in ok.items():
-            if self.is_terminal(x):
-                continue
-            best, val = None, least
-            for a in acts:
-                q = 1.0 if (x, a) in targets else vi.q.get((x, a), 0.0)
-                if q >= val:
-                    best, val = a, q
-            if best is not None:
-                out[x] = best
-        return out
-
     # ------------------------------------------------------------------ planning
     def update(self, model: TransitionModel, changed: str | None, optimism: Optimism | None) -> None:
         """Re-plan after the model changed at state ``changed`` (None: everything may have changed)."""
-        self.update_exploitation(model, changed)
-        self.update_optimism(model, changed, optimism)
-
-    def update_exploitation(self, model: TransitionModel, changed: str | None) -> None:
-        """Re-plan the exploitation values (the model as it is)."""
         if self.method == "none":
             return
         full = self.method == "vi" or changed is None or not self.v
         self.v = self._plan(model, self.v, None, changed, full)
-
-    def update_optimism(self, model: TransitionModel, changed: str | None, optimism: Optimism | None) -> None:
-        """Re-plan the optimistic values (after :meth:`update_exploitation`)."""
-        if self.method == "none":
-            return
-        full = self.method == "vi" or changed is None or not self.v_opt
         if optimism is not None:
-            # A new R_max, bonus scale or unconfirmed set moves every optimistic value: plan those in full.
+            # A new R_max or bonus scale moves every optimistic value: plan those in full.
             full_opt = full or optimism != self.optimism or not self.v_opt
             self.optimism = optimism
             self.v_opt = self._plan(model, self.v_opt, optimism, changed, full_opt)
@@ -230,9 +154,10 @@ class Planner:
         if self.is_terminal(x):
             return 0.0
         best = -np.inf
+        known = opt.known if opt is not None else 1
         for a in self.allowed(x):
             n = model.count(x, a)
-            if n < 1 or (opt is not None and opt.is_unknown(x, a, n)):
+            if n < known:
                 if opt is not None:
                     best = max(best, opt.unknown_value)
                 continue

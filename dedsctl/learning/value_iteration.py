@@ -40,19 +40,12 @@ class Optimism:
 
     ``unknown_value``: the value of a pair tried fewer than ``known`` times (R-max:
     R_max/(1−γ), the best reward forever).  ``bonus``: β in the bonus β/√n(x, a) added
-    to a known pair's expected reward (MBIE-EB; 0 for R-max).  ``unconfirmed``: tried
-    pairs that count as unknown all the same -- the pairs the greedy policy relies on that
-    have not yet been tried often enough to be believed (``LearnerConfig.confirm``).
+    to a known pair's expected reward (MBIE-EB; 0 for R-max).
     """
 
     unknown_value: float
     known: int = 1
     bonus: float = 0.0
-    unconfirmed: frozenset[tuple[str, str]] = frozenset()
-
-    def is_unknown(self, x: str, a: str, n: int) -> bool:
-        """Whether pair (x, a), tried n times, is valued at ``unknown_value``."""
-        return n < self.known or (x, a) in self.unconfirmed
 
 
 @dataclass(frozen=True)
@@ -97,6 +90,7 @@ def value_iteration(
     sidx = {s: i for i, s in enumerate(states)}
     pairs: list[tuple[str, str]] = []
     allowed_cache: dict[str, set[str]] = {}
+    known = optimism.known if optimism is not None else 1
     rows = {(x, a): (row, rsum) for x, a, row, rsum in model.rows()}
     n_of = {pair: sum(row.values()) for pair, (row, _) in rows.items()}
     for x, a in rows:
@@ -106,9 +100,7 @@ def value_iteration(
             ok = allowed_cache.setdefault(x, set(allowed(x)))
             if a not in ok:
                 continue
-        if optimism is not None and optimism.is_unknown(x, a, n_of[(x, a)]):
-            continue
-        if optimism is None and n_of[(x, a)] < 1:
+        if n_of[(x, a)] < known:
             continue
         pairs.append((x, a))
     pairs.sort()
@@ -121,7 +113,7 @@ def value_iteration(
             if terminal(x):
                 continue
             acts = allowed(x) if allowed is not None else tried_in.get(x, [])
-            if any(optimism.is_unknown(x, a, n_of.get((x, a), 0)) for a in acts):
+            if any(n_of.get((x, a), 0) < known for a in acts):
                 floor[sidx[x]] = optimism.unknown_value
     p_of, y_of, prob, rew = [], [], [], []
     triples: list[tuple[str, str, str]] = []
