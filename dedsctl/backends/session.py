@@ -6,7 +6,8 @@ to its primary's convergence event or the timeout -- or a *program* of an earlie
 (:mod:`dedsctl.backends.programs`): its policy is run, one action of its own level at a time, until
 its goal predicate reads 1 or its action cap; its own predicate then reads the goal's value
 (−, 0 or 1), and X before it ever ran (Fig. 1 of Hart, Sen & Grupen: a program is one temporally
-extended action with three outcomes).  A program's predicates are those of the spec it was written for.
+extended action with three outcomes); a learned program also stops when an action leaves its state
+unchanged (``Program.stop_unchanged``).  A program's predicates are those of the spec it was written for.
 
 Nothing here imports a simulator: the robot (e.g. ``robots/dexter/session.py``) builds its world, body
 and experimenter and hands them over.
@@ -37,16 +38,27 @@ class Presentation(Protocol):
 class Experimenter(Protocol):
     """Sets up each episode (seeded) and may act on the world every control tick."""
 
+    def draw(self, rng: np.random.Generator, world: Any) -> Presentation:
+        """The seeded choice ``begin`` makes first, without touching the world (evaluation previews
+        achievable seeds with it)."""
+        ...
+
     def begin(self, world: Any, rng: np.random.Generator) -> Presentation: ...
 
     def tick(self, world: Any) -> None: ...
+
+    def idle(self, world: Any) -> bool:
+        """Whether it will not act on the world again this episode (False when it cannot tell): a
+        world at rest with an idle experimenter lets an action end early (the runtime's quiescence)."""
+        ...
 
 
 class EpisodicSession:
     """One stage of an episodic robot: world, body, experimenter and runtime.
 
     ``world`` is a :class:`~dedsctl.control.world.World` that also has ``tick_hooks`` (called every
-    control tick), ``rng`` (sensor noise), ``time_step``, ``step(n)`` and ``close()``.
+    control tick), ``idle_checks`` (all must hold for :meth:`~dedsctl.control.world.World.at_rest`),
+    ``rng`` (sensor noise), ``time_step``, ``step(n)`` and ``close()``.
     """
 
     def __init__(
@@ -65,22 +77,37 @@ class EpisodicSession:
         self.body = body
         self.experimenter = experimenter
         self.world.tick_hooks.append(self.experimenter.tick)
+        self.world.idle_checks.append(lambda: bool(self.experimenter.idle(self.world)))
         self.runtime = Runtime(self.world, self.body, (), execution)
         self.present_settle = present_settle  # s the presented objects are given to come to rest
         self.outcomes: dict[str, P] = {}
         self.features: dict[str, str] = {}
         self.sim_steps = 0
+        self._draws_first = False  # a reset has shown that the experimenter's draw is its first use of rng
 
     # -- episodes ---------------------------------------------------------------------------
     def reset(self, seed: int) -> Presentation:
         rng = np.random.default_rng(seed)
         self.world.rng = np.random.default_rng(seed + 1_000_003)
+        fresh = rng.bit_generator.state
         self.runtime.reset(rng)
+        self._draws_first = rng.bit_generator.state == fresh  # the robot's reset drew nothing from rng
         presentation = self.experimenter.begin(self.world, rng)
         self.world.step(int(self.present_settle / self.world.time_step))
         self.outcomes = {}
         self.features = {}
         return presentation
+
+    def preview(self, seed: int) -> Presentation | None:
+        """What ``reset(seed)`` will present, without touching the world (None: cannot tell yet).
+
+        The experimenter's ``draw(rng, world)`` is the seeded choice its ``begin`` makes first; it is
+        what ``reset(seed)`` presents when nothing used the episode's generator before it, which a
+        reset checks (the generator's state is unchanged by the robot's own reset) -- so evaluation
+        finds its achievable seeds without simulating the rest."""
+        if not self._draws_first:
+            return None
+        return self.experimenter.draw(np.random.default_rng(seed), self.world)
 
     def observe(self, predicates: Sequence[PredicateBinding]) -> dict[str, str]:
         state = self.world.snapshot()
@@ -110,7 +137,8 @@ class EpisodicSession:
             {"controller": c.name, "law": c.law, "input": list(c.input), "bound": b.name, "entity": e}
             for c, b, e in zip(parsed.controllers, bound.controllers, self.acted_on(bound), strict=True)
         ]
-        return {"converged": ex.converged, "sim_steps": ex.sim_steps, "controllers": controllers}
+        return {"converged": ex.converged, "quiescent": ex.quiescent, "sim_steps": ex.sim_steps,
+                "controllers": controllers}
 
     def acted_on(self, composite: Composite) -> list[str | None]:
         """Per controller of ``composite``, the entity (a body of the world) it acted on, measured after it
@@ -134,7 +162,9 @@ class EpisodicSession:
             actions += 1
             nxt = self.observe(preds)
             steps.append({"action": choice, "state": state, "next": nxt, "result": result})
-            state = nxt
+            unchanged, state = nxt == state, nxt
+            if unchanged and prog.stop_unchanged:
+                break  # a learned program's value did not ascend: its convergence event
         value = P(state[prog.goal])
         self.outcomes[name] = P.NO_REFERENCE if value is P.UNKNOWN else value
         self.features = saved
