@@ -114,7 +114,7 @@ def test_planned_greedy_policy_is_optimal_on_the_model(obs):
 STEPS, UNTIL = 300, 250
 
 
-def _lock_run(explore: str, plan: str, seed: int) -> tuple[Learner, dict]:
+def _lock_run(explore: str, plan: str, seed: int, **extra) -> tuple[Learner, dict]:
     cfg = LearnerConfig.model_validate(
         {
             "steps": STEPS,
@@ -122,6 +122,7 @@ def _lock_run(explore: str, plan: str, seed: int) -> tuple[Learner, dict]:
             "explore": explore,
             "plan": plan,
             "schedule": {"decay_steps": 150, "explore_until": UNTIL},
+            **extra,
         }
     )
     actions = ActionSpace(LockSupervisor())
@@ -153,6 +154,15 @@ def test_optimism_finds_the_best_cycle_behind_the_deceptive_loop(explore, plan, 
     assert s["eval_rad_per_step"] >= 0.30 and s["safety_violations"] == 0
     assert s["policy_to_best_ratio"] >= 0.95
     assert all(lr.frozen_policy[x] == LOCK_KEY[x] for x in LOCK_RING)
+
+
+def test_optimism_through_decay_off_mixes_greedy_steps_into_the_decay():
+    lr, _ = _lock_run("ucb", "vi", 0, optimism_through_decay=False)
+    decay = lr.records[: lr.config.schedule.decay_steps]
+    greedy = sum(not r["explored"] for r in decay)
+    assert 0 < greedy < len(decay)
+    lr_on, _ = _lock_run("ucb", "vi", 0)
+    assert all(r["explored"] for r in lr_on.records[: lr_on.config.schedule.decay_steps])
 
 
 @pytest.mark.parametrize("plan", ["none", "vi"])

@@ -97,6 +97,10 @@ class LearnerConfig(BaseModel):
         description="reward per step an unknown pair is assumed to pay (None: best seen + span seen)",
     )
     ucb_c: float = Field(0.5, ge=0.0, description="ucb: bonus c·(reward span)/√n(x,a)")
+    optimism_through_decay: bool = Field(
+        True, description="rmax / ucb: every step of the ε decay is optimistic (then the floor's share); "
+        "False: a step is optimistic with probability ε throughout, greedy otherwise",
+    )
     gait_rate: float = Field(
         0.324,
         description="steps_to_gait: the greedy policy's long-run rate on the model that counts as the gait",
@@ -213,7 +217,8 @@ class Learner:
             return self.frozen_policy[x], False
         if self.config.explore != "egreedy":
             # optimism all the way down the ε decay, then at the floor's rate (see the module docstring)
-            if self.step_index < self.config.schedule.decay_steps or (
+            through = self.config.optimism_through_decay
+            if (through and self.step_index < self.config.schedule.decay_steps) or (
                 epsilon > 0.0 and self.rng.random() < epsilon
             ):
                 if self.planner.optimism is None:
@@ -294,12 +299,12 @@ class Learner:
         starts there); None re-plans everything.
         """
         cfg = self.config
-        opt = optimism_for(cfg.explore, self.model, cfg.gamma, cfg.rmax_known, cfg.rmax_reward, cfg.ucb_c)
         if self.planner.method == "none":  # an explicit plan() without a planner: one full value iteration
             planner = Planner("vi", cfg.gamma, self._terminal, self.actions.names)
             planner.update(self.model, None, None)
             self.model.assign_q3(planner.exploitation_q3(self.model))
             return
+        opt = optimism_for(cfg.explore, self.model, cfg.gamma, cfg.rmax_known, cfg.rmax_reward, cfg.ucb_c)
         self.planner.update(self.model, changed, opt)
         self.model.assign_q3(self.planner.exploitation_q3(self.model))
 
