@@ -20,15 +20,18 @@ each part; the learner's own Python allocations are measured with tracemalloc.
 The real part prints transitions and simulated seconds per wall second *and per CPU
 second* of this process: the development machine has 2 cores shared by several jobs,
 so wall figures mostly measure the neighbours and the CPU figures are the ones to
-compare.  Issue 9 item 6, run back to back at load ~7.5 (before: main at a02addd run
-from an export of that commit with this script,
+compare.  Issue 9 item 6, run back to back (before: main at a02addd run from an export
+of that commit with this script,
 ``DEDSCTL_ROBOT_PATH=OLD/robots PYTHONPATH=OLD python benchmarks/learn.py --steps 100``;
 after: this tree, ``python benchmarks/learn.py --steps 100``):
 
-    before (1/240 s, 100 iterations, 80 Hz): 100 transitions: 3.53 transitions/s wall,
-        8.19 per CPU s; 3.30 sim s per wall s, 7.65 per CPU s; 224 sim steps per transition
-    after (1/160 s, 30 iterations, 53 Hz, per-tick work): 9.15 transitions/s wall,
-        20.58 per CPU s; 8.36 sim s per wall s, 18.81 per CPU s; 146 sim steps per transition
+    load ~7.5, with 1/160 s, 30 iterations, 53 Hz in robot.yaml (measured, not adopted:
+    docs/robot.md "Physics settings"):
+      before: 3.53 transitions/s wall, 8.19 per CPU s; 7.65 sim s per CPU s; 224 sim steps each
+      after:  9.15 transitions/s wall, 20.58 per CPU s; 18.81 sim s per CPU s; 146 sim steps each
+    load ~14, today's physics (1/240 s, 100 iterations, 80 Hz), identical transitions:
+      before: 1.32 transitions/s wall, 8.05 per CPU s; 7.52 sim s per CPU s
+      after:  1.11 transitions/s wall, 8.39 per CPU s; 7.83 sim s per CPU s
 
 The first pass of that item (main at dd93ff5 -> 100 iterations at 80 Hz, batched
 kinematics) had gone from 4.43 to 6.80 transitions per CPU s at load ~8-12.

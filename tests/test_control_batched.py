@@ -119,40 +119,30 @@ def test_safety_check_evaluates_only_the_predicates_it_reads():
     assert asked == list(preds)
 
 
-@settings(max_examples=60, deadline=None)
-@given(rows)
-def test_closed_form_manipulability_equals_the_determinant_form(rs):
-    """|det J| = r * thigh * shank * |sin(knee)| for the yaw-pitch-knee leg (to round-off)."""
-    legs = tuple(r[0] for r in rs)
-    q = np.array([r[1:] for r in rs])
-    jac = SET.jacobian(legs, q)
-    det = np.linalg.det(jac @ np.swapaxes(jac, -1, -2))
-    # compared squared: at a singularity the determinant's round-off (~1e-20) has a square root ~1e-10
-    assert np.allclose(SET.manipulability(legs, q) ** 2, det, rtol=1e-9, atol=1e-18)
-    q[0, 2] = 0.0  # a straight knee: singular
-    g = SET.rows(legs)
-    from dedsctl.control.potentials import SINGULAR, conditioning_from_manipulability
-
-    got = conditioning_from_manipulability(SET.manipulability(legs, q), q, g.lower, g.upper, 1.0)
-    want = conditioning_values(q, SET.jacobian(legs, q), g.lower, g.upper, 1.0)
-    assert got[0] == SINGULAR
-    ok = (got > SINGULAR) & (SET.manipulability(legs, q) > 1e-6)
-    assert np.allclose(got[ok], want[ok], rtol=0.0, atol=1e-7)
+def numpy_edge_distances(point, triangle):
+    """The support-margin geometry on numpy 2-vectors (the former implementation), for comparison."""
+    p = np.asarray(point, dtype=float)[..., :2]
+    a, b, c = np.asarray(triangle, dtype=float)[..., :2]
+    area2 = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    if abs(area2) < 1e-12:
+        return np.full(3, -np.inf)
+    orient = 1.0 if area2 > 0 else -1.0
+    out = np.empty(3)
+    for k, (u, v) in enumerate(((a, b), (b, c), (c, a))):
+        e = v - u
+        cross = e[0] * (p[1] - u[1]) - e[1] * (p[0] - u[0])
+        out[k] = orient * cross / np.hypot(e[0], e[1])
+    return out
 
 
-@settings(max_examples=100, deadline=None)
-@given(st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=8, max_size=8))
-def test_edge_distances_equal_the_vector_formula(xs):
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=9, max_size=12))
+def test_float_support_margins_equal_the_numpy_geometry(xs):
+    """The margins on Python floats are the numbers of the numpy version, exactly (3-D points too)."""
     from dedsctl.control.geometry import edge_distances, triangle_margin
 
-    p, tri = np.array(xs[:2]), np.array(xs[2:]).reshape(3, 2)
-    a, b, c = tri
-    area2 = np.cross(b - a, c - a)
-    got = edge_distances(p, tri)
-    if abs(area2) < 1e-12:
-        assert np.all(got == -np.inf)
-        return
-    edges = ((a, b), (b, c), (c, a))
-    want = [np.sign(area2) * np.cross(v - u, p - u) / np.linalg.norm(v - u) for u, v in edges]
-    assert np.allclose(got, want, rtol=1e-12, atol=1e-15)
-    assert triangle_margin(p, tri) == min(got)
+    dim = 3 if len(xs) == 12 else 2
+    p, tri = np.array(xs[:dim]), np.array(xs[dim : dim + 3 * dim]).reshape(3, dim)
+    want = numpy_edge_distances(p, tri)
+    assert edge_distances(p, tri).tolist() == want.tolist()
+    assert triangle_margin(p, list(tri)) == float(np.min(want))

@@ -9,7 +9,6 @@ slightest disturbance.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -33,13 +32,13 @@ def _edge_distances(point: ArrayLike, triangle: Sequence[ArrayLike]) -> tuple[fl
     (ax, ay), (bx, by), (cx, cy) = ((float(v[0]), float(v[1])) for v in triangle)  # type: ignore[index]
     area2 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
     if abs(area2) < 1e-12:
-        return (-math.inf, -math.inf, -math.inf)
+        return (-np.inf, -np.inf, -np.inf)
     orient = 1.0 if area2 > 0 else -1.0
     out = []
     for ux, uy, vx, vy in ((ax, ay, bx, by), (bx, by, cx, cy), (cx, cy, ax, ay)):
         ex, ey = vx - ux, vy - uy
         cross = ex * (py - uy) - ey * (px - ux)
-        out.append(orient * cross / math.hypot(ex, ey))
+        out.append(orient * cross / float(np.hypot(ex, ey)))  # numpy's hypot: the same numbers
     return (out[0], out[1], out[2])
 
 

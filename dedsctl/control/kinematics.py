@@ -163,21 +163,6 @@ class LegSet:
         jac[:, 2, 0], jac[:, 2, 1], jac[:, 2, 2] = 0.0, dz2, -s_c23
         return jac
 
-    def manipulability(self, legs: tuple[int, ...], q: Array) -> Array:
-        """Yoshikawa's sqrt(det(J J^T)) of legs ``legs`` at postures ``q`` (N,), in closed form.
-
-        The leg Jacobian is square, so sqrt(det(J J^T)) = |det J|, and expanding det J along
-        its first column gives ``r * thigh * shank * |sin(knee)|`` with ``r`` the foot's
-        horizontal distance from the hip-yaw axis: a handful of array operations instead of
-        the Jacobian, a batched matrix product and a determinant (the conditioning
-        controller evaluates it for every planted leg at several body yaws each tick).
-        Equal to the determinant form to round-off (the tests check it).
-        """
-        g = self.rows(legs)
-        q2 = q[:, 1]
-        r = g.coxa + g.thigh * np.cos(q2) + g.shank * np.cos(q2 - q[:, 2])
-        return np.abs(r * g.thigh * g.shank * np.sin(q[:, 2]))
-
     def ik(self, legs: tuple[int, ...], p: Array) -> tuple[Array, NDArray[np.bool_]]:
         """Knee-up IK of legs ``legs`` for foot points ``p`` (N, 3): (q clipped to limits, reachable)."""
         g = self.rows(legs)

@@ -95,17 +95,6 @@ def conditioning_values(q: Array, jac: Array, lower: Array, upper: Array, beta: 
     legs per control tick, and numpy's per-call overhead, not arithmetic, was the cost).
     """
     m = np.sqrt(np.maximum(np.linalg.det(jac @ np.swapaxes(jac, -1, -2)), 0.0))
-    return conditioning_from_manipulability(m, q, lower, upper, beta)
-
-
-def conditioning_from_manipulability(
-    m: Array, q: Array, lower: Array, upper: Array, beta: float = 1.0
-) -> Array:
-    """The leg values of :func:`conditioning_values` from the legs' manipulabilities ``m`` (N,).
-
-    For a kinematic model that has ``m`` in closed form
-    (:meth:`dedsctl.control.kinematics.LegSet.manipulability`).
-    """
     r = np.prod(np.clip(4.0 * (q - lower) * (upper - q) / (upper - lower) ** 2, 0.0, 1.0), axis=-1)
     bad = (m <= 0.0) | (r <= 0.0)
     with np.errstate(divide="ignore"):

@@ -43,7 +43,7 @@ from dedsctl.control.potentials import (
     ConditioningPotential,
     QuadraticPotential,
     SupportMomentPotential,
-    conditioning_from_manipulability,
+    conditioning_values,
 )
 from dedsctl.control.predicates import PredicateValue
 from dedsctl.control.world import Configuration, WorldState
@@ -241,12 +241,10 @@ class QuadrupedBody(Body):
         return self.phi2[i].leg_value(q) if ok else self.s.conditioning.unreachable
 
     def leg_values(self, legs: tuple[int, ...], p_body: Array) -> Array:
-        """:meth:`leg_value` of leg ``legs[k]`` at ``p_body[k]`` for every k, in one pass (the same
-        numbers to round-off: the manipulability is taken in closed form)."""
+        """:meth:`leg_value` of leg ``legs[k]`` at ``p_body[k]`` for every k, in one pass (same numbers)."""
         ls, g = self.legset, self.legset.rows(legs)
         q, ok = ls.ik(legs, p_body)
-        beta = self.s.conditioning.beta
-        v = conditioning_from_manipulability(ls.manipulability(legs, q), q, g.lower, g.upper, beta)
+        v = conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
         return np.where(ok, v, self.s.conditioning.unreachable)
 
     def phi2_of(self, legs: tuple[int, ...], q: Array) -> Array:
@@ -254,9 +252,7 @@ class QuadrupedBody(Body):
         if not legs:
             return np.zeros(0)
         ls, g = self.legset, self.legset.rows(legs)
-        return conditioning_from_manipulability(
-            ls.manipulability(legs, q), q, g.lower, g.upper, self.s.conditioning.beta
-        )
+        return conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
 
     def phi2_sums(
         self, legs: Sequence[int], rel_w: Array, psis: Sequence[float], z: float | None = None

@@ -17,9 +17,9 @@ laws:                            # spec law -> law kind registered by the module
   contact: {kind: tripod_contact}
   conditioning: {kind: yaw_conditioning}
 physics:
-  time_step: 0.00625              # 1/160 s (docs/robot.md)
-  solver_iterations: 30         # enough at 1/160 s: measured contact behaviour in docs/robot.md
-  control_every: 3              # physics steps per control tick (53 Hz; docs/robot.md)
+  time_step: 0.004166666666666667   # 1/240 s
+  solver_iterations: 100        # four loaded point contacts need more than the default 50 (docs/robot.md)
+  control_every: 3              # physics steps per control tick (80 Hz; docs/robot.md)
   friction: 1.0                 # rubber feet on a floor
   rolling_friction: 0.0005      # a planted sphere foot neither rolls ...
   spinning_friction: 0.001      # ... nor pivots: yaw comes from the gait, not from slipping

@@ -2,11 +2,10 @@
 
 Physics settings (the robot description's ``physics:``), and why the defaults:
 
-* the time step and solver iterations come from the description: PyBullet's default
-  1/240 s is what its contact model is tuned for, and a robot that runs coarser steps
-  must show that its contact behaviour holds (the quadruped runs 1/160 s with 30
-  iterations, measured in docs/robot.md "Physics settings");
-  predicates read the normal forces every tick, so they must settle within a step;
+* time step 1/240 s (PyBullet's default, for which its contact model is tuned) with
+  100-150 solver iterations (the quadruped: 100, docs/robot.md): several loaded point
+  contacts need more than the default 50 for the normal forces to settle, and
+  predicates read those forces every tick;
 * ground and tracked-link lateral friction 1.0 (rubber on a floor), small rolling and
   spinning friction on the tracked links so that a sphere foot neither rolls nor
   pivots freely -- a planted foot must stay put while the body turns over it;
