@@ -67,7 +67,7 @@ def _show_note(previous):  # type: ignore[no-untyped-def]
 
 def _usage_error(err: click.ClickException) -> NoReturn:
     """click's four-line usage message as one line: ``dedsctl: … (see 'dedsctl CMD --help')``."""
-    ctx = getattr(err, "ctx", None)
+    ctx = err.ctx if isinstance(err, click.UsageError) else None
     hint = f" (see '{ctx.command_path} --help')" if ctx is not None and ctx.command_path else ""
     message = " ".join(err.format_message().split())
     click.echo(one_line(f"dedsctl: {message}{hint}"), err=True)

@@ -60,11 +60,10 @@ class Algebra(Protocol, Generic[T]):
     def conj(self, a: T, b: T) -> T: ...
     def disj(self, a: T, b: T) -> T: ...
 
-
-class CompareAlgebra(Algebra[T], Protocol):
-    """An algebra that also knows four-valued predicates: where does ``name == value`` hold."""
-
-    def compare(self, name: str, value: str) -> T: ...
+    def compare(self, name: str, value: str) -> T:
+        """Where ``name == value`` holds, for a four-valued predicate.  A two-valued algebra raises
+        ``TypeError`` (the loader only lets comparisons reach algebras of four-valued specs)."""
+        ...
 
 
 class Expr(ABC):
@@ -152,10 +151,7 @@ class Compare(Expr):
         return [self]
 
     def evaluate(self, algebra: Algebra[T]) -> T:
-        compare = getattr(algebra, "compare", None)
-        if compare is None:
-            raise TypeError(f"{type(algebra).__name__} cannot compare (in {self})")
-        eq = compare(self.name, self.value)
+        eq = algebra.compare(self.name, self.value)
         return eq if self.op == "==" else algebra.neg(eq)
 
     def __str__(self) -> str:

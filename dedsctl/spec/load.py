@@ -103,7 +103,7 @@ def _check_names(spec: Spec, located: Located) -> None:
     for kind in ("safety", "domain"):
         for c in getattr(spec.constraints, kind):
             check(c, "constraint", NAME, "constraints", kind, c)
-    for prog in getattr(spec, "programs", None) or {}:
+    for prog in spec.programs:
         check(prog, "program", NAME, "programs", prog)
 
 

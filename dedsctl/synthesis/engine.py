@@ -68,6 +68,7 @@ class StateSets(Protocol):
     def neg(self, a: StateSet) -> StateSet: ...
     def conj(self, a: StateSet, b: StateSet) -> StateSet: ...
     def disj(self, a: StateSet, b: StateSet) -> StateSet: ...
+    def compare(self, name: str, value: str) -> StateSet: ...
 
     # cube quantifiers over an effect mask
     def forall(self, s: StateSet, mask: int) -> StateSet: ...
@@ -111,6 +112,12 @@ class StateSpace:
         self.n = len(self.predicates)
         self.size = 1 << self.n
         self._index = {p: i for i, p in enumerate(self.predicates)}
+
+    def compare(self, name: str, value: str) -> StateSet:
+        """Two-valued engines have no four-valued comparisons: a four-valued spec is synthesized through
+        :mod:`dedsctl.synthesis.encoding`, which defines this over the predicate's two bits."""
+        raise TypeError(f"the {type(self).__name__} engine cannot compare four-valued predicates "
+                        f"({name} == {value}); use the four-valued encoding")
 
     def evaluate(self, expr: Expr | None) -> StateSet:
         """The set of states where ``expr`` holds (all states for ``None``)."""
