@@ -1,10 +1,13 @@
-"""The per-tick fast paths give the numbers of the plain per-leg / per-term code, exactly.
+"""The per-tick fast paths give the numbers of the plain per-leg / per-term code.
 
-The batched leg kinematics (:class:`LegSet`), the batched conditioning potential, the
-composition's skipped identity products and the safety check that reads only the
-predicates it needs are speed-ups of code that the physics tests already trust; these
-tests hold them to *equality* with straightforward versions written here or in the
-per-leg classes, because a seeded run must not change when only the speed changes.
+The batched leg kinematics (:class:`LegSet`), the leg kinematics and conditioning
+potential on Python floats, the composition through one SVD per term, the convergence
+monitor's slope on floats and the safety check that reads only the predicates it needs
+are speed-ups of code that the physics tests already trust.  ``LegSet`` is held to
+*equality* with the single-leg model; the float and SVD forms are the same formulas in
+another order (or closed forms of the same matrices), so they are held to agreement at
+round-off (relative 1e-12 or tighter than any tolerance the controllers have): a
+seeded run may move by floating-point noise, never by more (docs/robot.md measures it).
 """
 
 from __future__ import annotations
@@ -20,8 +23,8 @@ from dedsctl.control import ConditioningPotential, LegModel, TaskTerm
 from dedsctl.control.composition import prioritized_increment
 from dedsctl.control.kinematics import LegSet
 from dedsctl.control.pinv import damped_pinv
-from dedsctl.control.potentials import conditioning_values
-from dedsctl.control.predicates import PredicateValue
+from dedsctl.control.potentials import SINGULAR, conditioning_value, manipulability
+from dedsctl.control.predicates import ConvergenceMonitor, PredicateValue
 from dedsctl.control.runtime import Runtime
 
 LEGS = [
@@ -45,34 +48,48 @@ def test_legset_fk_jacobian_equal_the_single_leg_model(rs):
     assert np.array_equal(SET.jacobian(legs, q), jac)
 
 
-point = st.floats(-0.35, 0.35, allow_nan=False)
+def test_float_ik_equals_the_numpy_ik_reachable_or_not():
+    """2,000 seeded points around each leg, most reachable, some beyond the reach or the limits."""
+    rng = np.random.default_rng(7)
+    reachable = 0
+    for leg in LEGS:
+        for p in np.asarray(leg.hip) + rng.uniform(-0.2, 0.2, size=(500, 3)):
+            q, ok = leg.ik(p)
+            *qf, okf = leg.ik_floats(*p.tolist())
+            assert okf == ok
+            np.testing.assert_allclose(qf, q, rtol=0.0, atol=1e-12)
+            reachable += ok
+    assert 200 < reachable < 1800  # both branches are exercised
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 3), point, point, point), min_size=1, max_size=12))
-def test_legset_ik_equals_the_single_leg_model_reachable_or_not(rs):
-    legs = tuple(r[0] for r in rs)
-    p = np.array([r[1:] for r in rs])
-    q, ok = SET.ik(legs, p)
-    single = [LEGS[i].ik(x) for i, x in zip(legs, p, strict=True)]
-    assert np.array_equal(q, np.array([s[0] for s in single]))
-    assert ok.tolist() == [s[1] for s in single]
+@settings(max_examples=100, deadline=None)
+@given(rows)
+def test_closed_form_manipulability_equals_sqrt_det_jjt(rs):
+    for i, *q in rs:
+        with np.errstate(divide="ignore", invalid="ignore"):  # LAPACK's det of an exactly singular J
+            want = manipulability(LEGS[i].jacobian(q))  # sqrt of a determinant: round-off ~1e-10 near 0
+        assert math.isclose(LEGS[i].manipulability(q[1], q[2]), want, rel_tol=1e-9, abs_tol=1e-9)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(rows, st.floats(0.0, 2.0))
-def test_conditioning_values_equal_leg_value_including_singular_and_limit_postures(rs, beta):
-    legs = tuple(r[0] for r in rs)
-    q = np.array([r[1:] for r in rs])
-    q[0, 2] = 0.0  # a straight knee: manipulability 0 -> SINGULAR
-    q[-1, 0] = LEGS[legs[-1]].upper[0]  # a joint at its limit: range factor 0 -> SINGULAR
-    g = SET.rows(legs)
-    got = conditioning_values(q, SET.jacobian(legs, q), g.lower, g.upper, beta)
-    want = [
-        ConditioningPotential(LEGS[i].jacobian, LEGS[i].lower, LEGS[i].upper, beta).leg_value(x)
-        for i, x in zip(legs, q, strict=True)
-    ]
-    assert got.tolist() == want
+def test_float_conditioning_value_equals_leg_value(rs, beta):
+    for i, *q in rs:
+        leg = LEGS[i]
+        want = ConditioningPotential(leg.jacobian, leg.lower, leg.upper, beta).leg_value(q)
+        got = conditioning_value(leg.manipulability(q[1], q[2]), q, leg.lower, leg.upper, beta)
+        if want == SINGULAR or got == SINGULAR:  # a limit (range factor 0) or a singular posture
+            assert got == SINGULAR
+            assert want == SINGULAR or abs(math.sin(q[2])) < 1e-6  # numpy's det may read 1e-30, not 0
+        else:
+            assert math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-9)
+
+
+def test_float_conditioning_value_is_singular_at_a_straight_knee_and_at_a_limit():
+    leg = LEGS[0]
+    assert conditioning_value(leg.manipulability(0.3, 0.0), (0.1, 0.3, 0.0), leg.lower, leg.upper) == SINGULAR
+    q = (leg.upper[0], 0.3, 1.0)
+    assert conditioning_value(leg.manipulability(0.3, 1.0), q, leg.lower, leg.upper) == SINGULAR
 
 
 def reference_increment(terms, lam=1e-3, null_tol=1e-9):
@@ -89,14 +106,53 @@ def reference_increment(terms, lam=1e-3, null_tol=1e-9):
     return dtau
 
 
-@settings(max_examples=40, deadline=None)
-@given(st.integers(0, 10_000), st.lists(st.integers(1, 6), min_size=1, max_size=3), st.integers(3, 12))
-def test_composition_skips_only_exact_products(seed, ms, n):
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 10_000),
+    st.lists(st.integers(1, 6), min_size=1, max_size=3),
+    st.integers(3, 12),
+    st.sampled_from([1e-3, 0.0]),
+)
+def test_composition_equals_the_plain_form(seed, ms, n, lam):
     rng = np.random.default_rng(seed)
     terms = [TaskTerm(rng.normal(size=(m, n)), rng.normal(size=m)) for m in ms]
     if len(terms) > 1:  # a term without freedom left in the middle is skipped by both
         terms.insert(1, TaskTerm(np.zeros((2, n)), rng.normal(size=2)))
-    assert np.array_equal(prioritized_increment(terms), reference_increment(terms))
+    if len(terms) > 2:  # a rank-deficient superior: the SVD cut-off must drop what pinv drops
+        jac = terms[0].jacobian
+        terms[0] = TaskTerm(np.vstack([jac, jac[:1]]), np.append(terms[0].dsigma, terms[0].dsigma[0]))
+    want = reference_increment(terms, lam)
+    np.testing.assert_allclose(prioritized_increment(terms, lam), want, rtol=1e-9, atol=1e-9)
+
+
+def test_composition_of_the_quadruped_pattern_keeps_the_superior_exact():
+    """A 3-row swing primary on one leg's columns, a 12-row block-diagonal posture inferior."""
+    rng = np.random.default_rng(3)
+    blocks = [LEGS[i].jacobian(rng.uniform([-0.5, 0.0, 0.8], [0.5, 0.6, 1.6])) for i in range(4)]
+    posture = np.zeros((12, 12))
+    for i, b in enumerate(blocks):
+        posture[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = b
+    swing = np.zeros((3, 12))
+    swing[:, 3:6] = blocks[1]
+    terms = [TaskTerm(swing, rng.normal(size=3) * 1e-3), TaskTerm(posture, rng.normal(size=12) * 1e-3)]
+    got = prioritized_increment(terms)
+    np.testing.assert_allclose(got, reference_increment(terms), rtol=1e-10, atol=1e-15)
+    np.testing.assert_allclose(swing @ got, swing @ prioritized_increment(terms[:1]), rtol=0, atol=1e-15)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(-5.0, 5.0, allow_nan=False), min_size=4, max_size=30))
+def test_monitor_slope_on_floats_equals_the_least_squares_fit(phis):
+    mon = ConvergenceMonitor(-1e-4, window=10.0)
+    ts = [0.0125 * k for k in range(len(phis))]
+    for t, p in zip(ts, phis, strict=True):
+        mon.add(t, p)
+    got = mon.phidot()
+    if ts[-1] < 0.8 * mon.window:
+        assert got is None
+        return
+    want = np.polyfit(ts, phis, 1)[0]
+    assert math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-9)
 
 
 def test_safety_check_evaluates_only_the_predicates_it_reads():

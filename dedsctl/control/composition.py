@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dedsctl.control.controller import TaskTerm
-from dedsctl.control.pinv import damped_pinv
+from dedsctl.control.pinv import damped_pinv, identity
 
 Array = NDArray[np.float64]
 
@@ -41,6 +41,13 @@ def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol
 
     The projector is updated with the *exact* pseudoinverse so that inferior terms are
     confined to the superiors' nullspace even when ``lam > 0`` damps the task solution.
+    Every term but the last is solved through one SVD ``J_n = U S V^T`` that gives both
+    its damped step ``V S (S^2 + lam^2)^-1 U^T r`` and the projector update
+    ``J_n# J_n = V_r V_r^T`` (``V_r``: the singular vectors above ``pinv``'s cut-off,
+    1e-8 of the largest); the last term needs no projector and is one linear solve.  These
+    are the closed forms of :func:`~dedsctl.control.pinv.damped_pinv` and ``np.linalg.pinv``
+    (the same numbers up to round-off) at a third of the LAPACK calls: the runtime composes
+    every control tick.
     """
     if not terms:
         raise ValueError("no task terms to compose")
@@ -48,6 +55,7 @@ def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol
     dtau: Array | None = None  # None: zero, and proj None: the identity -- products with them skipped
     proj: Array | None = None
     last = len(terms) - 1
+    lam2 = lam * lam
     for k, term in enumerate(terms):
         jac = np.atleast_2d(term.jacobian)
         if jac.shape[1] != n:
@@ -58,13 +66,27 @@ def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol
         residual = np.asarray(term.dsigma, dtype=float)
         if dtau is not None:
             residual = residual - jac @ dtau
-        step = damped_pinv(jn, lam) @ residual
+        svd = None
+        if lam == 0.0:
+            step = damped_pinv(jn, 0.0) @ residual
+        elif k == last:
+            step = jn.T @ np.linalg.solve(jn @ jn.T + lam2 * identity(jn.shape[0]), residual)
+        else:
+            svd = np.linalg.svd(jn, full_matrices=False)
+            u, sv, vt = svd
+            step = vt.T @ (sv / (sv * sv + lam2) * (u.T @ residual))
         if proj is not None:
             step = proj @ step
         dtau = step if dtau is None else dtau + step
         if k == last:
             break  # no inferior term needs the nullspace that is left
-        proj = (np.eye(n) if proj is None else proj) - np.linalg.pinv(jn, rcond=1e-8) @ jn
+        if svd is None:
+            range_proj = np.linalg.pinv(jn, rcond=1e-8) @ jn
+        else:
+            _, sv, vt = svd
+            v = vt[sv > 1e-8 * sv[0]]
+            range_proj = v.T @ v
+        proj = (np.eye(n) if proj is None else proj) - range_proj
         proj = 0.5 * (proj + proj.T)  # keep it a symmetric projector against round-off
     return np.zeros(n) if dtau is None else dtau
 

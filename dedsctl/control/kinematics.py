@@ -10,6 +10,7 @@ raises the thigh; positive knee bends the shank down.  ``q = (yaw, pitch, knee)`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,6 +79,42 @@ class LegModel:
         ok = ok and bool(np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9))
         return np.clip(q, lo, hi), ok
 
+    def ik_floats(self, x: float, y: float, z: float) -> tuple[float, float, float, bool]:
+        """:meth:`ik` of the point (x, y, z) on Python floats: (yaw, pitch, knee) clipped, reachable.
+
+        The per-tick controllers and predicates solve a dozen legs per control tick, and on
+        3-vectors numpy's per-call overhead, not arithmetic, was the cost.  The same formulas
+        in the same order; only the libm behind them may differ from numpy's in the last bit.
+        """
+        hx, hy, hz = self.hip
+        dx, dy, dz = x - hx, y - hy, z - hz
+        yaw = (math.atan2(dy, dx) - self.angle + math.pi) % (2 * math.pi) - math.pi
+        r = math.hypot(dx, dy) - self.coxa
+        t, s = self.thigh, self.shank
+        c = (r * r + dz * dz - t**2 - s**2) / (2 * t * s)
+        ok = -1.0 <= c <= 1.0
+        gamma = -math.acos(min(1.0, max(-1.0, c)))
+        pitch = math.atan2(dz, r) - math.atan2(s * math.sin(gamma), t + s * math.cos(gamma))
+        knee = -gamma
+        (l1, l2, l3), (u1, u2, u3) = self.lower, self.upper
+        ok = (
+            ok
+            and l1 - 1e-9 <= yaw <= u1 + 1e-9
+            and l2 - 1e-9 <= pitch <= u2 + 1e-9
+            and l3 - 1e-9 <= knee <= u3 + 1e-9
+        )
+        return min(u1, max(l1, yaw)), min(u2, max(l2, pitch)), min(u3, max(l3, knee)), ok
+
+    def manipulability(self, pitch: float, knee: float) -> float:
+        """Yoshikawa's ``sqrt(det(J J^T))`` = ``|det J|`` of this leg, in closed form.
+
+        ``det J = -r l1 l2 sin(knee)`` with ``r`` the foot's horizontal distance from the yaw
+        axis (expand the analytic :meth:`jacobian` along its first column): independent of
+        the hip yaw, which is why phi2 needs its joint-range factor to orient the body.
+        """
+        r = self.coxa + self.thigh * math.cos(pitch) + self.shank * math.cos(pitch - knee)
+        return abs(r * self.thigh * self.shank * math.sin(knee))
+
 
 
 @dataclass(frozen=True)
@@ -91,20 +128,17 @@ class _Rows:
     shank: Array
     lower: Array
     upper: Array
-    c_thigh2: Array  # thigh**2, shank**2 and 2 thigh shank as the scalar IK computes them
-    c_shank2: Array
-    c_den: Array
 
 
 class LegSet:
     """Several :class:`LegModel` legs evaluated at once: row k of every argument is leg ``legs[k]``.
 
-    The per-tick controllers and predicates need a dozen foot positions, inverse
-    kinematics and Jacobians per control tick (every planted leg at several body yaws);
-    one numpy pass over all of them replaces a dozen calls on 3-vectors, whose cost is
-    numpy's per-call overhead, not arithmetic.  Every element goes through the same
-    operations in the same order as the single-leg methods, so the results are the same
-    numbers (the tests check equality, not closeness).  ``legs`` is a tuple of leg
+    The per-tick controllers need every foot and its Jacobian at the references once per
+    control tick; one numpy pass over all legs replaces a call per leg on 3-vectors, whose
+    cost is numpy's per-call overhead, not arithmetic (the inverse kinematics of the
+    conditioning potential run on Python floats: :meth:`LegModel.ik_floats`).  Every
+    element goes through the same operations in the same order as the single-leg methods,
+    so the results are the same numbers (the tests check equality, not closeness).  ``legs`` is a tuple of leg
     indices; the parameters gathered for it are cached (a controller asks for the same
     few patterns every tick).
     """
@@ -125,9 +159,6 @@ class LegSet:
                 shank=np.array([m.shank for m in ms], dtype=float),
                 lower=np.array([m.lower for m in ms], dtype=float).reshape(len(ms), 3),
                 upper=np.array([m.upper for m in ms], dtype=float).reshape(len(ms), 3),
-                c_thigh2=np.array([m.thigh**2 for m in ms], dtype=float),
-                c_shank2=np.array([m.shank**2 for m in ms], dtype=float),
-                c_den=np.array([2 * m.thigh * m.shank for m in ms], dtype=float),
             )
             self._rows[legs] = r
         return r
@@ -162,19 +193,3 @@ class LegSet:
         jac[:, 1, 0], jac[:, 1, 1], jac[:, 1, 2] = r * ux, dr2 * uy, s_s23 * uy
         jac[:, 2, 0], jac[:, 2, 1], jac[:, 2, 2] = 0.0, dz2, -s_c23
         return jac
-
-    def ik(self, legs: tuple[int, ...], p: Array) -> tuple[Array, NDArray[np.bool_]]:
-        """Knee-up IK of legs ``legs`` for foot points ``p`` (N, 3): (q clipped to limits, reachable)."""
-        g = self.rows(legs)
-        d = p - g.hip
-        dx, dy, z = d[:, 0], d[:, 1], d[:, 2]
-        q = np.empty((len(legs), 3))
-        q[:, 0] = (np.arctan2(dy, dx) - g.angle + np.pi) % (2 * np.pi) - np.pi
-        r = np.hypot(dx, dy) - g.coxa
-        c = (r * r + z * z - g.c_thigh2 - g.c_shank2) / g.c_den
-        ok = (c >= -1.0) & (c <= 1.0)
-        gamma = -np.arccos(np.clip(c, -1.0, 1.0))
-        q[:, 1] = np.arctan2(z, r) - np.arctan2(g.shank * np.sin(gamma), g.thigh + g.shank * np.cos(gamma))
-        q[:, 2] = -gamma
-        ok &= ((q >= g.lower - 1e-9) & (q <= g.upper + 1e-9)).all(axis=1)
-        return np.clip(q, g.lower, g.upper), ok

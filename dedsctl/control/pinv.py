@@ -23,12 +23,12 @@ def damped_pinv(jac: Array, lam: float = 1e-3) -> Array:
     jac = np.atleast_2d(np.asarray(jac, dtype=float))
     if lam == 0.0:
         return np.linalg.pinv(jac, rcond=1e-10)
-    eye = _eye(jac.shape[0])
+    eye = identity(jac.shape[0])
     return jac.T @ np.linalg.solve(jac @ jac.T + (lam * lam) * eye, eye)
 
 
 @lru_cache(maxsize=32)
-def _eye(m: int) -> Array:
+def identity(m: int) -> Array:
     """An identity matrix shared between calls (read-only: the controllers call this every tick)."""
     eye = np.eye(m)
     eye.flags.writeable = False

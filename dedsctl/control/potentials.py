@@ -21,6 +21,7 @@ objective:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -88,17 +89,21 @@ SINGULAR = -1e6
 """phi2 of a leg at a singularity or a joint limit: far below any reachable posture's log value."""
 
 
-def conditioning_values(q: Array, jac: Array, lower: Array, upper: Array, beta: float = 1.0) -> Array:
-    """:meth:`ConditioningPotential.leg_value` of many legs at once: rows of ``q`` (N, 3), ``jac`` (N, 3, 3).
+def conditioning_value(
+    manip: float, q: Sequence[float], lower: Sequence[float], upper: Sequence[float], beta: float = 1.0
+) -> float:
+    """:meth:`ConditioningPotential.leg_value` from a leg's manipulability and joint angles, on floats.
 
-    The same operations element by element (the per-tick controllers evaluate a dozen
-    legs per control tick, and numpy's per-call overhead, not arithmetic, was the cost).
+    The per-tick controllers evaluate a dozen legs per control tick (every planted leg at
+    two body yaws), and on 3-vectors numpy's per-call overhead, not arithmetic, was the
+    cost; the same formula, round-off apart.
     """
-    m = np.sqrt(np.maximum(np.linalg.det(jac @ np.swapaxes(jac, -1, -2)), 0.0))
-    r = np.prod(np.clip(4.0 * (q - lower) * (upper - q) / (upper - lower) ** 2, 0.0, 1.0), axis=-1)
-    bad = (m <= 0.0) | (r <= 0.0)
-    with np.errstate(divide="ignore"):
-        return np.where(bad, SINGULAR, np.log(np.where(bad, 1.0, m)) + beta * np.log(np.where(bad, 1.0, r)))
+    r = 1.0
+    for x, lo, hi in zip(q, lower, upper, strict=True):
+        r *= min(1.0, max(0.0, 4.0 * (x - lo) * (hi - x) / (hi - lo) ** 2))
+    if manip <= 0.0 or r <= 0.0:
+        return SINGULAR
+    return math.log(manip) + beta * math.log(r)
 
 
 class ConditioningPotential:

@@ -13,10 +13,9 @@ best linear model of the window and rejects zero-mean chatter.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from enum import StrEnum
-
-import numpy as np
 
 
 class PredicateValue(StrEnum):
@@ -34,7 +33,7 @@ def convergence_predicate(phidot: float | None, eps: float, has_reference: bool 
     """The four-valued predicate from a (filtered) phidot; ``None`` means not evaluated."""
     if not has_reference:
         return PredicateValue.NO_REFERENCE
-    if phidot is None or not np.isfinite(phidot):
+    if phidot is None or not math.isfinite(phidot):
         return PredicateValue.UNKNOWN
     return PredicateValue.DESCENDING if phidot < eps else PredicateValue.CONVERGED
 
@@ -72,7 +71,7 @@ class ConvergenceMonitor:
 
     def add(self, t: float, phi: float | None) -> None:
         """Record phi at time t; ``None`` marks a tick without reference."""
-        if phi is None or not np.isfinite(phi):
+        if phi is None or not math.isfinite(phi):
             self.has_reference = False
             return
         self.has_reference = True
@@ -90,13 +89,19 @@ class ConvergenceMonitor:
         """Least-squares slope of phi over the window, or None if the window is not full."""
         if len(self._t) < self.min_samples or self._t[-1] - self._t[0] < 0.8 * self.window:
             return None
-        t = np.asarray(self._t)
-        p = np.asarray(self._phi)
-        tc = t - t.mean()
-        denom = float(tc @ tc)
+        # on Python floats: a dozen samples, fitted every control tick (numpy's per-call cost
+        # was the whole cost); the same least-squares formula, round-off apart
+        n = len(self._t)
+        t_mean = sum(self._t) / n
+        p_mean = sum(self._phi) / n
+        denom = num = 0.0
+        for t, p in zip(self._t, self._phi, strict=True):
+            tc = t - t_mean
+            denom += tc * tc
+            num += tc * (p - p_mean)
         if denom <= 0.0:
             return None
-        return float(tc @ (p - p.mean()) / denom)
+        return num / denom
 
     def threshold(self) -> float:
         """The eps the current phidot is compared with."""

@@ -25,6 +25,7 @@ Predicate: all its legs planted and no rotation of the body by ``+-tol`` improve
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
@@ -43,7 +44,7 @@ from dedsctl.control.potentials import (
     ConditioningPotential,
     QuadraticPotential,
     SupportMomentPotential,
-    conditioning_values,
+    conditioning_value,
 )
 from dedsctl.control.predicates import PredicateValue
 from dedsctl.control.world import Configuration, WorldState
@@ -189,8 +190,15 @@ class QuadrupedBody(Body):
         ]
         self.legset = LegSet(self.legs)  # all legs' kinematics in one numpy pass (per-tick code)
         self.all_legs = tuple(range(len(self.legs)))
+        n = len(self.legs)
+        self._leg_columns = np.array([list(range(sl.start, sl.stop)) for sl in self.slices])  # (N, 3)
+        # where the N 3x3 leg blocks go in the (3N, joints) Jacobian of all feet
+        self._block_rows = np.repeat(np.arange(3 * n).reshape(n, 3, 1), 3, axis=2)
+        self._block_cols = np.repeat(self._leg_columns[:, None, :], 3, axis=1)
+        self._kinematics: tuple[bytes, Array, Array] = (b"", np.zeros((n, 3)), np.zeros((n, 3, 3)))
         self._foothold_grids: dict[int, tuple[Array, Array]] = {}
         self._contacts: tuple[WorldState | None, list[bool]] = (None, [])
+        self._floats: tuple[WorldState | None, list[list[float]], list[float]] = (None, [], [])
         self.ground_z = s.foot_radius - s.body_height  # the ground in the body frame when standing
         phys = description.file.physics
         self.tick = phys.time_step * phys.control_every
@@ -220,9 +228,21 @@ class QuadrupedBody(Body):
         contact = self.in_contact(state)
         return all(contact[i] for i in legs) and not state.other_contact
 
+    def feet_measured(self, state: WorldState) -> tuple[list[list[float]], list[float]]:
+        """The feet (one [x, y, z] per leg, world frame) and the COM of ``state`` as Python floats.
+
+        The safety check, the support guard and the predicates ask for several support
+        margins every control tick; converted once per snapshot, they cost no numpy calls.
+        """
+        if self._floats[0] is not state:
+            links = state.links.tolist()
+            self._floats = (state, [links[f] for f in self.feet], state.com.tolist())
+        return self._floats[1], self._floats[2]
+
     def support_margin(self, legs: Sequence[int], state: WorldState) -> float:
         """The COM projection's signed distance to the edges of the feet's triangle (m, > 0 inside)."""
-        return triangle_margin(state.com, [state.links[self.feet[i]] for i in legs])
+        feet, com = self.feet_measured(state)
+        return triangle_margin(com, [feet[i] for i in legs])
 
     def stable_tripods(self, legs: Sequence[int], state: WorldState) -> list[tuple[int, ...]]:
         """The tripods of ``legs`` that are stable now: planted, COM inside by ``stability_margin``."""
@@ -235,51 +255,56 @@ class QuadrupedBody(Body):
     def legs_of(self, resources: Sequence[str]) -> list[int]:
         return [self.leg_of[r] for r in resources if r in self.leg_of]
 
-    def leg_value(self, i: int, p_body: Array) -> float:
-        """phi2 of leg i with its foot at ``p_body`` (the penalty if out of reach)."""
-        q, ok = self.legs[i].ik(p_body)
-        return self.phi2[i].leg_value(q) if ok else self.s.conditioning.unreachable
+    def phi2_at(self, i: int, q: Sequence[float]) -> float:
+        """phi2 of leg i at joint angles ``q`` (floats; no IK)."""
+        leg = self.legs[i]
+        beta = self.s.conditioning.beta
+        return conditioning_value(leg.manipulability(q[1], q[2]), q, leg.lower, leg.upper, beta)
 
-    def leg_values(self, legs: tuple[int, ...], p_body: Array) -> Array:
-        """:meth:`leg_value` of leg ``legs[k]`` at ``p_body[k]`` for every k, in one pass (same numbers)."""
-        ls, g = self.legset, self.legset.rows(legs)
-        q, ok = ls.ik(legs, p_body)
-        v = conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
-        return np.where(ok, v, self.s.conditioning.unreachable)
-
-    def phi2_of(self, legs: tuple[int, ...], q: Array) -> Array:
-        """phi2 of leg ``legs[k]`` at joint angles ``q[k]`` for every k (no IK)."""
-        if not legs:
-            return np.zeros(0)
-        ls, g = self.legset, self.legset.rows(legs)
-        return conditioning_values(q, ls.jacobian(legs, q), g.lower, g.upper, self.s.conditioning.beta)
+    def leg_value(self, i: int, x: float, y: float, z: float) -> float:
+        """phi2 of leg i with its foot at (x, y, z) in the body frame (the penalty if out of reach)."""
+        q1, q2, q3, ok = self.legs[i].ik_floats(x, y, z)
+        return self.phi2_at(i, (q1, q2, q3)) if ok else self.s.conditioning.unreachable
 
     def phi2_sums(
-        self, legs: Sequence[int], rel_w: Array, psis: Sequence[float], z: float | None = None
+        self,
+        legs: Sequence[int],
+        rel_w: Sequence[Sequence[float]],
+        psis: Sequence[float],
+        z: float | None = None,
     ) -> list[float]:
         """Per body yaw in ``psis``: the sum over ``legs`` of phi2 with each foot at ``rel_w`` (world
         offsets from the body, one row per leg) seen from the body turned to that yaw; ``z``
-        overrides the feet's body-frame height.  The legs are summed in order, as scalars."""
-        if not legs:
-            return [0.0 for _ in psis]
-        p_b = np.concatenate([rel_w @ rotz(psi) for psi in psis])  # rows: rot.T @ offset
-        if z is not None:
-            p_b[:, 2] = z
-        rows = self.leg_values(tuple(legs) * len(psis), p_b).reshape(len(psis), len(legs)).tolist()
+        overrides the feet's body-frame height.  The legs are summed in order, on floats."""
         out = []
-        for row in rows:
+        for psi in psis:
+            c, s = math.cos(psi), math.sin(psi)
             total = 0.0
-            for v in row:
-                total += v
+            for i, (x, y, h) in zip(legs, rel_w, strict=True):  # rot(psi).T @ offset
+                total += self.leg_value(i, c * x + s * y, c * y - s * x, h if z is None else z)
             out.append(total)
         return out
 
+    def at_references(self, q_ref: Array) -> tuple[Array, Array]:
+        """Every foot (N, 3, body frame) and its 3x3 Jacobian (N, 3, 3) at the references ``q_ref``.
+
+        Every law of a composite asks at the same references within a control tick (the
+        contact law for its leg and its foothold search for every foot, conditioning for all
+        legs): one numpy pass per tick, cached by the references' value (``regulate`` edits
+        them in place).  The arrays are shared: read them, do not write them.
+        """
+        key = q_ref.tobytes()
+        if key != self._kinematics[0]:
+            q = q_ref[self._leg_columns]
+            self._kinematics = (key, self.legset.fk(self.all_legs, q), self.legset.jacobian(self.all_legs, q))
+        return self._kinematics[1], self._kinematics[2]
+
     def foot_ref(self, i: int, cmd: Command) -> Array:
-        return self.legs[i].fk(cmd.q_ref[self.slices[i]])
+        return self.at_references(cmd.q_ref)[0][i].copy()
 
     def feet_ref(self, cmd: Command) -> Array:
         """Every foot at the references (one row per leg, the numbers of :meth:`foot_ref`)."""
-        return self.legset.fk(self.all_legs, self.legs_q(cmd.q_ref))
+        return self.at_references(cmd.q_ref)[0]
 
     def foothold_candidates(self, i: int) -> tuple[Array, Array]:
         """The body-frame grid (x, y) of leg i's foothold search: hip yaw within its limits less
@@ -293,28 +318,26 @@ class QuadrupedBody(Body):
                 np.linspace(*s.foot_reach, s.foothold_grid[1]),
                 indexing="ij",
             )
-            grid = (
-                model.hip[0] + reach * np.cos(model.angle + yaws),
-                model.hip[1] + reach * np.sin(model.angle + yaws),
+            grid = (  # flat: the search takes the arg-min over all samples
+                (model.hip[0] + reach * np.cos(model.angle + yaws)).ravel(),
+                (model.hip[1] + reach * np.sin(model.angle + yaws)).ravel(),
             )
             self._foothold_grids[i] = grid
         return grid
 
     def leg_jacobian(self, i: int, cmd: Command) -> Array:
         jac = np.zeros((3, len(self.joints)))
-        jac[:, self.slices[i]] = self.legs[i].jacobian(cmd.q_ref[self.slices[i]])
+        jac[:, self.slices[i]] = self.at_references(cmd.q_ref)[1][i]
         return jac
 
     def legs_q(self, q: Array) -> Array:
         """The joint vector as one (hip yaw, hip pitch, knee) row per leg."""
-        return np.stack([q[sl] for sl in self.slices])
+        return q[self._leg_columns]
 
     def feet_jacobian(self, cmd: Command) -> Array:
         """Every foot's Jacobian rows (leg by leg) over all joints at the references."""
-        blocks = self.legset.jacobian(self.all_legs, self.legs_q(cmd.q_ref))
         jac = np.zeros((3 * len(self.legs), len(self.joints)))
-        for i, sl in enumerate(self.slices):
-            jac[3 * i : 3 * i + 3, sl] = blocks[i]
+        jac[self._block_rows, self._block_cols] = self.at_references(cmd.q_ref)[1]
         return jac
 
     # -- Body ------------------------------------------------------------------------------
@@ -396,9 +419,10 @@ class TripodContact(Law):
         self.leg = body.leg_of[binding.outputs[0]]
         self.sl = body.slices[self.leg]
         self.columns = tuple(range(self.sl.start, self.sl.stop))
+        self._other_legs = [j for j in range(len(body.legs)) if j != self.leg]
         self._goal = np.zeros(3)
         self.controller = Controller(
-            sigma_of=lambda q: self.b.legs[self.leg].fk(q[self.sl]) - self._goal,
+            sigma_of=lambda q: self.b.at_references(q)[0][self.leg] - self._goal,
             jacobian_of=lambda q: self._jac,
             phi=_QUADRATIC.value,
             grad_phi=_QUADRATIC.gradient,
@@ -428,12 +452,10 @@ class TripodContact(Law):
         others = [feet_b[i] for i in self.tripod if i != self.leg]
         px, py = b.foothold_candidates(self.leg)
         phi = self.potential.over_candidates(state.to_base(state.com), others, px, py)
-        near = np.zeros(phi.shape, dtype=bool)
-        for j in range(len(b.legs)):  # keep clear of the other feet (legs do not self-collide)
-            if j != self.leg:
-                near |= np.hypot(px - feet_b[j, 0], py - feet_b[j, 1]) < s.foot_spacing
-        phi[near] = np.inf
-        k = np.unravel_index(np.argmin(phi), phi.shape)
+        # keep clear of the other feet (legs do not self-collide): all of them in one pass
+        rest = feet_b[self._other_legs]
+        near = (np.hypot(px - rest[:, 0:1], py - rest[:, 1:2]) < s.foot_spacing).any(axis=0)
+        k = int(np.argmin(np.where(near, np.inf, phi)))
         return np.array([px[k], py[k], b.ground_z])
 
     def activate(self, state: WorldState, command: Command) -> None:
@@ -461,7 +483,8 @@ class TripodContact(Law):
         self.path_w = _PATH.scaled(self.start_w, goal_w, self.b.s.swing_clearance)
         seg = np.linalg.norm(np.diff(self.path_w, axis=0), axis=1)
         self.arclen = np.concatenate([[0.0], np.cumsum(seg)])
-        self.s_descent = float(self.arclen[self._k_descent])
+        self._arclen = self.arclen.tolist()  # the per-tick path point looks its segment up on floats
+        self.s_descent = self._arclen[self._k_descent]
 
     def _retarget(self, state: WorldState, cmd: QuadrupedCommand) -> None:
         """Closed-loop phi1: the foothold re-evaluated in the body frame as it is *now*.
@@ -476,8 +499,14 @@ class TripodContact(Law):
         self.s_ref = frac * self.arclen[-1]
 
     def _path_point(self, s: float) -> Array:
-        s = min(max(s, 0.0), self.arclen[-1])
-        return np.array([np.interp(s, self.arclen, self.path_w[:, k]) for k in range(3)])
+        """The path at arc length ``s``: linear between waypoints (``np.interp`` per coordinate)."""
+        arclen = self._arclen
+        s = min(max(s, 0.0), arclen[-1])
+        k = bisect_right(arclen, s) - 1
+        if k >= len(arclen) - 1:
+            return self.path_w[-1].copy()
+        a, b = self.path_w[k], self.path_w[k + 1]
+        return a + (b - a) * ((s - arclen[k]) / (arclen[k + 1] - arclen[k]))
 
     def term(self, state: WorldState, command: Command, dt: float) -> TaskTerm:
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
@@ -539,7 +568,7 @@ class YawConditioning(Law):
         )
 
     def _feet(self, q: Array) -> Array:
-        return self.b.legset.fk(self.b.all_legs, self.b.legs_q(q)).ravel()
+        return self.b.at_references(q)[0].ravel()
 
     def jacobian(self, state: WorldState, command: Command) -> Array:
         return self.b.feet_jacobian(command)
@@ -548,7 +577,11 @@ class YawConditioning(Law):
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
         pos, rot = cmd.body_ref()
         self.anchors_w = [pos + rot @ self.b.foot_ref(i, cmd) for i in range(len(self.b.legs))]
+        self._anchors = np.array(self.anchors_w)  # (N, 3)
+        # the planted feet's world offsets from the body reference, as floats (phi2 per tick)
+        self._offsets = (self._anchors - cmd.body_pos).tolist()
         self.dz0 = cmd.dz.copy()  # compliance offsets already contained in the anchors
+        self._lift = np.zeros((len(self.b.legs), 3))  # the compliance change of each anchor (z)
         # the support guard: every tripod of the planted legs that is stable now must stay so
         # (conditioning changes no contact predicate in the DEDS model); a contact superior
         # has activated first, so its swinging leg is already excluded
@@ -603,8 +636,7 @@ class YawConditioning(Law):
     def values_at(self, psis: Sequence[float], cmd: QuadrupedCommand) -> list[float]:
         """:meth:`value_at` for several yaws in one pass."""
         legs = self.planted(cmd)
-        rel = np.array([self.anchors_w[i] - cmd.body_pos for i in legs]).reshape(len(legs), 3)
-        return self.b.phi2_sums(legs, rel, psis)
+        return self.b.phi2_sums(legs, [self._offsets[i] for i in legs], psis)
 
     def term(self, state: WorldState, command: Command, dt: float) -> TaskTerm:
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
@@ -618,19 +650,20 @@ class YawConditioning(Law):
         cmd.yaw_ref += step
         self._last_step = step
         pos, rot = cmd.body_ref()
-        self._goal = np.concatenate(
-            [
-                rot.T @ (a - pos) + np.array([0.0, 0.0, cmd.dz[i] - self.dz0[i]])
-                for i, a in enumerate(self.anchors_w)
-            ]
-        )
+        # every anchor seen from the body reference (rot.T @ (a - pos), row by row), compliance added
+        self._lift[:, 2] = cmd.dz - self.dz0
+        self._goal = ((self._anchors - pos) @ rot + self._lift).ravel()
         self._jac = self.jacobian(state, cmd)
         return self.controller.term(cmd.q_ref)
 
     def measured_potential(self, state: WorldState, command: Command) -> float:
         cmd: QuadrupedCommand = command  # type: ignore[assignment]
-        legs = tuple(self.planted(cmd))
-        return -float(sum(self.b.phi2_of(legs, self.b.legs_q(state.q)[list(legs)]).tolist()))
+        q = state.q.tolist()
+        total = 0.0
+        for i in self.planted(cmd):
+            sl = self.b.slices[i]
+            total += self.b.phi2_at(i, q[sl.start : sl.stop])
+        return -total
 
     @classmethod
     def observe(cls, body: Body, inputs: tuple[str, ...], state: WorldState) -> PredicateValue:
@@ -640,7 +673,9 @@ class YawConditioning(Law):
         if not b.planted(legs, state):
             return _ZERO
         yaw, tol = state.yaw, b.s.conditioning.tol
-        rel = state.links[[b.feet[i] for i in legs]] - state.base_pos
+        feet, _ = b.feet_measured(state)
+        bx, by, bz = state.base_pos.tolist()
+        rel = [(feet[i][0] - bx, feet[i][1] - by, feet[i][2] - bz) for i in legs]
         # the body held level at the nominal height, turned by 0 and +-tol
         here, up, down = b.phi2_sums(legs, rel, [yaw + 0.0, yaw + tol, yaw + -tol], z=b.ground_z)
         return _ONE if here >= max(up, down) else _ZERO
