@@ -61,7 +61,7 @@ def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol
         if jac.shape[1] != n:
             raise ValueError(f"task Jacobian has {jac.shape[1]} columns, expected {n}")
         jn = jac if proj is None else jac @ proj
-        if np.max(np.abs(jn), initial=0.0) < null_tol:
+        if jn.size == 0 or np.abs(jn).max() < null_tol:
             continue  # no freedom left for this term
         residual = np.asarray(term.dsigma, dtype=float)
         if dtau is not None:
@@ -70,7 +70,9 @@ def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol
         if lam == 0.0:
             step = damped_pinv(jn, 0.0) @ residual
         elif k == last:
-            step = jn.T @ np.linalg.solve(jn @ jn.T + lam2 * identity(jn.shape[0]), residual)
+            gram = jn @ jn.T
+            gram.flat[:: jn.shape[0] + 1] += lam2  # + lam^2 I
+            step = jn.T @ np.linalg.solve(gram, residual)
         else:
             svd = np.linalg.svd(jn, full_matrices=False)
             u, sv, vt = svd
@@ -86,7 +88,7 @@ def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol
             _, sv, vt = svd
             v = vt[sv > 1e-8 * sv[0]]
             range_proj = v.T @ v
-        proj = (np.eye(n) if proj is None else proj) - range_proj
+        proj = (identity(n) if proj is None else proj) - range_proj
         proj = 0.5 * (proj + proj.T)  # keep it a symmetric projector against round-off
     return np.zeros(n) if dtau is None else dtau
 

@@ -9,6 +9,7 @@ slightest disturbance.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -38,7 +39,7 @@ def _edge_distances(point: ArrayLike, triangle: Sequence[ArrayLike]) -> tuple[fl
     for ux, uy, vx, vy in ((ax, ay, bx, by), (bx, by, cx, cy), (cx, cy, ax, ay)):
         ex, ey = vx - ux, vy - uy
         cross = ex * (py - uy) - ey * (px - ux)
-        out.append(orient * cross / float(np.hypot(ex, ey)))  # numpy's hypot: the same numbers
+        out.append(orient * cross / math.hypot(ex, ey))
     return (out[0], out[1], out[2])
 
 

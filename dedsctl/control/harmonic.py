@@ -65,14 +65,21 @@ class HarmonicPath:
         return s, h
 
     def scaled(self, start: Array, goal: Array, clearance: float) -> Array:
-        """Map the normalised path to 3-D points from ``start`` to ``goal`` lifting by ``clearance``."""
-        start = np.asarray(start, dtype=float)
-        goal = np.asarray(goal, dtype=float)
-        s = self.waypoints[:, 0:1]
-        h = self.waypoints[:, 1:2]
-        pts = start + s * (goal - start)
-        pts[:, 2:3] += h * clearance
+        """Map the normalised path to 3-D points from ``start`` to ``goal`` lifting by ``clearance``.
+
+        ``start`` and ``goal`` are float 3-vectors (a swing re-plans every control tick).
+        """
+        pts = start + self.waypoints[:, 0:1] * (goal - start)
+        pts[:, 2] += self.waypoints[:, 1] * clearance
         return pts
+
+    def scaled_with_length(self, start: Array, goal: Array, clearance: float) -> tuple[Array, Array]:
+        """:meth:`scaled` and the arc length at each of its points (0 at ``start``)."""
+        pts = self.scaled(start, goal, clearance)
+        d = pts[1:] - pts[:-1]
+        arclen = np.zeros(len(pts))
+        np.cumsum(np.sqrt((d * d).sum(axis=1)), out=arclen[1:])
+        return pts, arclen
 
 
 @lru_cache(maxsize=8)

@@ -93,7 +93,7 @@ class LegModel:
         t, s = self.thigh, self.shank
         c = (r * r + dz * dz - t**2 - s**2) / (2 * t * s)
         ok = -1.0 <= c <= 1.0
-        gamma = -math.acos(min(1.0, max(-1.0, c)))
+        gamma = -math.acos(-1.0 if c < -1.0 else 1.0 if c > 1.0 else c)
         pitch = math.atan2(dz, r) - math.atan2(s * math.sin(gamma), t + s * math.cos(gamma))
         knee = -gamma
         (l1, l2, l3), (u1, u2, u3) = self.lower, self.upper
@@ -103,7 +103,10 @@ class LegModel:
             and l2 - 1e-9 <= pitch <= u2 + 1e-9
             and l3 - 1e-9 <= knee <= u3 + 1e-9
         )
-        return min(u1, max(l1, yaw)), min(u2, max(l2, pitch)), min(u3, max(l3, knee)), ok
+        yaw = l1 if yaw < l1 else u1 if yaw > u1 else yaw  # clipped to the limits
+        pitch = l2 if pitch < l2 else u2 if pitch > u2 else pitch
+        knee = l3 if knee < l3 else u3 if knee > u3 else knee
+        return yaw, pitch, knee, ok
 
     def manipulability(self, pitch: float, knee: float) -> float:
         """Yoshikawa's ``sqrt(det(J J^T))`` = ``|det J|`` of this leg, in closed form.

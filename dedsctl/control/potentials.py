@@ -61,15 +61,17 @@ class SupportMomentPotential:
         """phi for every candidate position (xs, ys) of the free foot, the other feet ``fixed``.
 
         Vectorised over any array shape: the contact controller's foothold search
-        evaluates it on a grid of reachable points and takes the minimiser.
+        evaluates it on a grid of reachable points, every control tick while a foot is
+        carried, and takes the minimiser.  Computed as ``|f_x - a|^2 / k^2`` with ``a = k com -
+        sum(fixed)``, the point where the free foot would put the centroid on the COM: the
+        same function in five array operations.
         """
-        c = np.asarray(com, dtype=float)
         k = len(fixed) + 1
-        sx, sy = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
+        ax, ay = k * float(com[0]), k * float(com[1])  # type: ignore[index]
         for f in fixed:
-            sx, sy = sx + f[0], sy + f[1]
-        cx, cy = sx / k - c[0], sy / k - c[1]
-        return cx * cx + cy * cy
+            ax, ay = ax - float(f[0]), ay - float(f[1])  # type: ignore[index]
+        dx, dy = np.asarray(xs, dtype=float) - ax, np.asarray(ys, dtype=float) - ay
+        return (dx * dx + dy * dy) / (k * k)
 
 
 def manipulability(jac: ArrayLike) -> float:
@@ -100,7 +102,8 @@ def conditioning_value(
     """
     r = 1.0
     for x, lo, hi in zip(q, lower, upper, strict=True):
-        r *= min(1.0, max(0.0, 4.0 * (x - lo) * (hi - x) / (hi - lo) ** 2))
+        f = 4.0 * (x - lo) * (hi - x) / (hi - lo) ** 2
+        r *= 0.0 if f < 0.0 else 1.0 if f > 1.0 else f  # clipped to [0, 1]
     if manip <= 0.0 or r <= 0.0:
         return SINGULAR
     return math.log(manip) + beta * math.log(r)

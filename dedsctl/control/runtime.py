@@ -156,7 +156,7 @@ class Runtime:
             terms = [law.term(state, cmd, dt) for law in laws]
             dq = prioritized_increment(terms, lam=ex.damping)
             q_ref = np.clip(cmd.q_ref + dq, body.lower, body.upper)
-            held = float(np.max(np.abs(q_ref - cmd.q_ref), initial=0.0)) <= REST_STEP
+            held = q_ref.size == 0 or float(np.abs(q_ref - cmd.q_ref).max()) <= REST_STEP
             cmd.q_ref = q_ref
             body.regulate(state, cmd, laws)
             state = self._tick(cmd)

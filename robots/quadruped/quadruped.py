@@ -135,9 +135,14 @@ class QuadrupedCommand(Command):
     yaw_ref: float = 0.0
     dz: Array = field(default_factory=lambda: np.zeros(0))  # per leg: stance-compliance height offset (m)
     swinging: set[int] = field(default_factory=set)  # legs whose feet are in the air by command
+    _rot: tuple[float, Array] | None = field(default=None, repr=False, compare=False)
 
     def body_ref(self) -> tuple[Array, Array]:
-        return self.body_pos, rotz(self.yaw_ref)
+        """The reference body position and rotation (the rotation cached per ``yaw_ref``: every law
+        asks several times per control tick; do not edit it)."""
+        if self._rot is None or self._rot[0] != self.yaw_ref:
+            self._rot = (self.yaw_ref, rotz(self.yaw_ref))
+        return self.body_pos, self._rot[1]
 
 
 def leg_model(urdf: Any, joints: Sequence[str], foot: str) -> LegModel:
@@ -200,6 +205,8 @@ class QuadrupedBody(Body):
         self._contacts: tuple[WorldState | None, list[bool]] = (None, [])
         self._floats: tuple[WorldState | None, list[list[float]], list[float]] = (None, [], [])
         self.ground_z = s.foot_radius - s.body_height  # the ground in the body frame when standing
+        self._beta, self._unreachable = s.conditioning.beta, s.conditioning.unreachable
+        self._legs_of: dict[tuple[str, ...], list[int]] = {}
         phys = description.file.physics
         self.tick = phys.time_step * phys.control_every
 
@@ -252,19 +259,25 @@ class QuadrupedBody(Body):
             if self.planted(t, state) and self.support_margin(t, state) >= self.s.stability_margin
         ]
 
-    def legs_of(self, resources: Sequence[str]) -> list[int]:
-        return [self.leg_of[r] for r in resources if r in self.leg_of]
+    def legs_of(self, resources: tuple[str, ...]) -> list[int]:
+        """The legs among ``resources`` (cached: every predicate asks every control tick; do not edit)."""
+        legs = self._legs_of.get(resources)
+        if legs is None:
+            legs = self._legs_of[resources] = [self.leg_of[r] for r in resources if r in self.leg_of]
+        return legs
 
     def phi2_at(self, i: int, q: Sequence[float]) -> float:
         """phi2 of leg i at joint angles ``q`` (floats; no IK)."""
         leg = self.legs[i]
-        beta = self.s.conditioning.beta
-        return conditioning_value(leg.manipulability(q[1], q[2]), q, leg.lower, leg.upper, beta)
+        return conditioning_value(leg.manipulability(q[1], q[2]), q, leg.lower, leg.upper, self._beta)
 
     def leg_value(self, i: int, x: float, y: float, z: float) -> float:
         """phi2 of leg i with its foot at (x, y, z) in the body frame (the penalty if out of reach)."""
-        q1, q2, q3, ok = self.legs[i].ik_floats(x, y, z)
-        return self.phi2_at(i, (q1, q2, q3)) if ok else self.s.conditioning.unreachable
+        leg = self.legs[i]
+        q1, q2, q3, ok = leg.ik_floats(x, y, z)
+        if not ok:
+            return self._unreachable
+        return conditioning_value(leg.manipulability(q2, q3), (q1, q2, q3), leg.lower, leg.upper, self._beta)
 
     def phi2_sums(
         self,
@@ -420,6 +433,7 @@ class TripodContact(Law):
         self.sl = body.slices[self.leg]
         self.columns = tuple(range(self.sl.start, self.sl.stop))
         self._other_legs = [j for j in range(len(body.legs)) if j != self.leg]
+        self._press = np.array([0.0, 0.0, body.s.press])
         self._goal = np.zeros(3)
         self.controller = Controller(
             sigma_of=lambda q: self.b.at_references(q)[0][self.leg] - self._goal,
@@ -479,10 +493,9 @@ class TripodContact(Law):
     def _plan(self, cmd: QuadrupedCommand) -> None:
         """The harmonic swing path from the lift-off point to the current foothold (world frame)."""
         pos, rot = cmd.body_ref()
-        goal_w = pos + rot @ (self.target_b - np.array([0.0, 0.0, self.b.s.press]))
-        self.path_w = _PATH.scaled(self.start_w, goal_w, self.b.s.swing_clearance)
-        seg = np.linalg.norm(np.diff(self.path_w, axis=0), axis=1)
-        self.arclen = np.concatenate([[0.0], np.cumsum(seg)])
+        self._planned_yaw = cmd.yaw_ref
+        goal_w = pos + rot @ (self.target_b - self._press)
+        self.path_w, self.arclen = _PATH.scaled_with_length(self.start_w, goal_w, self.b.s.swing_clearance)
         self._arclen = self.arclen.tolist()  # the per-tick path point looks its segment up on floats
         self.s_descent = self._arclen[self._k_descent]
 
@@ -493,8 +506,11 @@ class TripodContact(Law):
         which moves the reachable set; the progress along the re-planned path is kept as a
         fraction of its length.
         """
+        target_b = self.foothold(state, cmd)
+        if cmd.yaw_ref == self._planned_yaw and np.array_equal(target_b, self.target_b):
+            return  # the same foothold seen from the same body reference: the same path
         frac = self.s_ref / self.arclen[-1] if self.arclen[-1] > 0 else 0.0
-        self.target_b = self.foothold(state, cmd)
+        self.target_b = target_b
         self._plan(cmd)
         self.s_ref = frac * self.arclen[-1]
 
@@ -537,10 +553,11 @@ class TripodContact(Law):
             return _QUADRATIC.value([0.0])
         pos, rot = command.body_ref()  # type: ignore[attr-defined]
         foot_w = pos + rot @ state.link_in_base(self.b.feet[self.leg])
-        d = np.linalg.norm(self.path_w - foot_w, axis=1)
-        k = int(np.argmin(d))
-        remaining = self.arclen[-1] - self.arclen[k] + d[k]
-        return _QUADRATIC.value([remaining])
+        off = self.path_w - foot_w
+        d2 = (off * off).sum(axis=1)  # squared distance to each waypoint (the norm's own terms)
+        k = int(np.argmin(d2))
+        remaining = self._arclen[-1] - self._arclen[k] + math.sqrt(d2[k])
+        return remaining * remaining  # the quadratic potential of [remaining]
 
     @classmethod
     def observe(cls, body: Body, inputs: tuple[str, ...], state: WorldState) -> PredicateValue:
@@ -644,7 +661,7 @@ class YawConditioning(Law):
         up, down = self.values_at([cmd.yaw_ref + d, cmd.yaw_ref - d], cmd)
         g = (up - down) / (2 * d)
         self.guard(state, dt)
-        step = float(np.clip(self.c.gain * g * dt, -self.c.rate * dt, self.c.rate * dt))
+        step = min(max(self.c.gain * g * dt, -self.c.rate * dt), self.c.rate * dt)  # clipped to the rate
         if step * self.blocked > 0.0:
             step = 0.0
         cmd.yaw_ref += step

@@ -46,9 +46,14 @@ class PyBulletBackend:
         safety = list(spec.safety.values())
         names = self.predicates
 
+        verdicts: dict[str, bool] = {}  # a function of the state string: judged once per string
+
         def is_unsafe(state: str) -> bool:
-            valuation = dict(zip(names, state, strict=True))  # X, -, 0, 1 as the spec reads them
-            return not all(e.holds(valuation) for e in safety)
+            verdict = verdicts.get(state)
+            if verdict is None:
+                valuation = dict(zip(names, state, strict=True))  # X, -, 0, 1 as the spec reads them
+                verdict = verdicts[state] = not all(e.holds(valuation) for e in safety)
+            return verdict
 
         read = frozenset().union(*(e.names() for e in safety))
         self.runtime = Runtime(

@@ -70,6 +70,8 @@ class PyBulletWorld:
             link_ids[info[12].decode()] = j
             masses.append(pb.getDynamicsInfo(self.body, j, physicsClientId=c)[0])
         self.masses = np.asarray(masses)
+        self._mass_list = masses
+        self._total_mass = self.masses.sum()
         self.joint_ids = [joint_ids[n] for n in joints]
         self.link_ids = [link_ids[n] for n in links]
         self._link_pos = {lid: k for k, lid in enumerate(self.link_ids)}
@@ -96,10 +98,16 @@ class PyBulletWorld:
         c, body = self.client, self.body
         pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
         p, o = pb.multiplyTransforms(pos, orn, *self._inv_inertial)
-        rot = np.asarray(pb.getMatrixFromQuaternion(o)).reshape(3, 3)
+        rot = np.array(pb.getMatrixFromQuaternion(o)).reshape(3, 3)
         states = pb.getLinkStates(body, self._all_links, computeForwardKinematics=1, physicsClientId=c)
-        com_pts = np.asarray([pos] + [s[0] for s in states])
-        com = (self.masses[:, None] * com_pts).sum(axis=0) / self.masses.sum()
+        # the mass-weighted mean of the links' COMs, summed link by link on floats (one snapshot
+        # per control tick: numpy's per-call cost on 13 points was the cost)
+        (m0, *ms), (x, y, z) = self._mass_list, pos
+        cx, cy, cz = m0 * x, m0 * y, m0 * z
+        for m, s in zip(ms, states, strict=True):
+            x, y, z = s[0]
+            cx, cy, cz = cx + m * x, cy + m * y, cz + m * z
+        com = np.array([cx, cy, cz]) / self._total_mass
         links = np.array([states[lid][4] for lid in self.link_ids]).reshape(len(self.link_ids), 3)
         forces = np.zeros(len(self.link_ids))
         other = False
