@@ -538,7 +538,7 @@ class TripodContact(Law):
             else:
                 if b.s.retarget_footholds and self.s_ref < self.s_descent:
                     self._retarget(state, cmd)
-                self.s_ref = min(self.s_ref + b.s.swing_speed * dt, self.arclen[-1])
+                self.s_ref = min(self.s_ref + b.s.swing_speed * dt, self._arclen[-1])
         if self.touched:
             self._goal = self.touch_b + np.array([0.0, 0.0, cmd.dz[self.leg]])
         else:
