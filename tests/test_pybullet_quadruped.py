@@ -438,3 +438,39 @@ def test_cli_simulate_gait_policy():
     assert rows[1]["yaw_change"] > 0.1 and rows[-1]["safety_violations"] == 0
     res = CliRunner().invoke(main, ["simulate", "--policy", "gait:moonwalk", "--steps", "1"])
     assert res.exit_code == 2 and "unknown gait" in res.output
+
+
+def test_per_tick_kinematics_and_phi2_agree_with_the_per_leg_numpy_code():
+    """The quadruped's per-tick forms (feet and Jacobians once per tick, phi2 on floats) give the
+    numbers of the per-leg numpy model: equal for the kinematics, round-off for phi2."""
+    from dedsctl.control import ConditioningPotential
+
+    robot = load_robot("quadruped")
+    body = robot.body_class()(robot)
+    rng = np.random.default_rng(5)
+    beta, unreachable = body.s.conditioning.beta, body.s.conditioning.unreachable
+    for _ in range(40):
+        q_ref = rng.uniform(body.lower, body.upper)
+        feet, jac = body.at_references(q_ref)
+        for i, leg in enumerate(body.legs):
+            assert np.array_equal(feet[i], leg.fk(q_ref[body.slices[i]]))
+            assert np.array_equal(jac[i], leg.jacobian(q_ref[body.slices[i]]))
+        legs = sorted(rng.choice(4, size=int(rng.integers(1, 5)), replace=False).tolist())
+        rel = [(feet[i] + rng.normal(0.0, 0.02, 3)).tolist() for i in legs]
+        psis = rng.uniform(-0.5, 0.5, 3).tolist()
+        want = []
+        for psi in psis:
+            total = 0.0
+            for i, p in zip(legs, rel, strict=True):
+                q, ok = body.legs[i].ik(_rotz(psi) @ np.asarray(p))
+                leg = body.legs[i]
+                phi2 = ConditioningPotential(leg.jacobian, leg.lower, leg.upper, beta)
+                total += phi2.leg_value(q) if ok else unreachable
+            want.append(total)
+        np.testing.assert_allclose(body.phi2_sums(legs, rel, psis), want, rtol=1e-9, atol=1e-9)
+
+
+def _rotz(psi: float) -> np.ndarray:
+    """rot(psi).T: a world offset seen from a body turned by psi."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])

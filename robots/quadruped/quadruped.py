@@ -399,9 +399,11 @@ class QuadrupedBody(Body):
         delta = new - cmd.dz
         cmd.dz = new
         covered = {c for law in laws for c in law.columns}
+        feet = self.at_references(cmd.q_ref)[0].tolist()  # before any leg below is moved
         for k, sl in enumerate(self.slices):
             if delta[k] != 0.0 and sl.start not in covered:
-                q, ok = self.legs[k].ik(self.legs[k].fk(cmd.q_ref[sl]) + np.array([0.0, 0.0, delta[k]]))
+                x, y, z = feet[k]
+                *q, ok = self.legs[k].ik_floats(x, y, z + float(delta[k]))
                 if ok:
                     cmd.q_ref[sl] = q
 
