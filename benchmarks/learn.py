@@ -34,7 +34,12 @@ after: this tree, ``python benchmarks/learn.py --steps 100``):
       after:  1.11 transitions/s wall, 8.39 per CPU s; 7.83 sim s per CPU s
 
 The first pass of that item (main at dd93ff5 -> 100 iterations at 80 Hz, batched
-kinematics) had gone from 4.43 to 6.80 transitions per CPU s at load ~8-12.
+kinematics) had gone from 4.43 to 6.80 transitions per CPU s at load ~8-12.  The per-tick
+work on floats (main at 3dea68d -> branch qspeed; docs/robot.md "Where the time goes"), both
+run at the same time with ``--steps 100 --overhead-steps 50``, load ~7-8:
+
+      before: 0.98 transitions/s wall, 4.00 per CPU s; 3.74 sim s per CPU s; 224 sim steps each
+      after:  1.13 transitions/s wall, 5.24 per CPU s; 4.88 sim s per CPU s (same transitions)
 (docs/robot.md, "Physics settings" and "Measured", says what changed and why.)
 """
 
