@@ -118,11 +118,14 @@ def test_composition_equals_the_plain_form(seed, ms, n, lam):
     terms = [TaskTerm(rng.normal(size=(m, n)), rng.normal(size=m)) for m in ms]
     if len(terms) > 1:  # a term without freedom left in the middle is skipped by both
         terms.insert(1, TaskTerm(np.zeros((2, n)), rng.normal(size=2)))
+    tol = 1e-9
     if len(terms) > 2:  # a rank-deficient superior: the SVD cut-off must drop what pinv drops
         jac = terms[0].jacobian
         terms[0] = TaskTerm(np.vstack([jac, jac[:1]]), np.append(terms[0].dsigma, terms[0].dsigma[0]))
+        # its damped system J J^T + lam^2 I has an eigenvalue lam^2: round-off grows by 1/lam^2
+        tol = 1e-6
     want = reference_increment(terms, lam)
-    np.testing.assert_allclose(prioritized_increment(terms, lam), want, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(prioritized_increment(terms, lam), want, rtol=tol, atol=tol)
 
 
 def test_composition_of_the_quadruped_pattern_keeps_the_superior_exact():
