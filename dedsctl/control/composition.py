@@ -46,8 +46,8 @@ def prioritized_increment(terms: Sequence[TaskTerm], lam: float = 1e-3, null_tol
     ``J_n# J_n = V_r V_r^T`` (``V_r``: the singular vectors above ``pinv``'s cut-off,
     1e-8 of the largest); the last term needs no projector and is one linear solve.  These
     are the closed forms of :func:`~dedsctl.control.pinv.damped_pinv` and ``np.linalg.pinv``
-    (the same numbers up to round-off) at a third of the LAPACK calls: the runtime composes
-    every control tick.
+    (the same numbers up to round-off) with one LAPACK call per term instead of two for
+    every superior: the runtime composes every control tick.
     """
     if not terms:
         raise ValueError("no task terms to compose")
