@@ -21,6 +21,7 @@ objective:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -60,15 +61,17 @@ class SupportMomentPotential:
         """phi for every candidate position (xs, ys) of the free foot, the other feet ``fixed``.
 
         Vectorised over any array shape: the contact controller's foothold search
-        evaluates it on a grid of reachable points and takes the minimiser.
+        evaluates it on a grid of reachable points, every control tick while a foot is
+        carried, and takes the minimiser.  Computed as ``|f_x - a|^2 / k^2`` with ``a = k com -
+        sum(fixed)``, the point where the free foot would put the centroid on the COM: the
+        same function in five array operations.
         """
-        c = np.asarray(com, dtype=float)
         k = len(fixed) + 1
-        sx, sy = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
+        ax, ay = k * float(com[0]), k * float(com[1])  # type: ignore[index]
         for f in fixed:
-            sx, sy = sx + f[0], sy + f[1]
-        cx, cy = sx / k - c[0], sy / k - c[1]
-        return cx * cx + cy * cy
+            ax, ay = ax - float(f[0]), ay - float(f[1])  # type: ignore[index]
+        dx, dy = np.asarray(xs, dtype=float) - ax, np.asarray(ys, dtype=float) - ay
+        return (dx * dx + dy * dy) / (k * k)
 
 
 def manipulability(jac: ArrayLike) -> float:
@@ -88,17 +91,22 @@ SINGULAR = -1e6
 """phi2 of a leg at a singularity or a joint limit: far below any reachable posture's log value."""
 
 
-def conditioning_values(q: Array, jac: Array, lower: Array, upper: Array, beta: float = 1.0) -> Array:
-    """:meth:`ConditioningPotential.leg_value` of many legs at once: rows of ``q`` (N, 3), ``jac`` (N, 3, 3).
+def conditioning_value(
+    manip: float, q: Sequence[float], lower: Sequence[float], upper: Sequence[float], beta: float = 1.0
+) -> float:
+    """:meth:`ConditioningPotential.leg_value` from a leg's manipulability and joint angles, on floats.
 
-    The same operations element by element (the per-tick controllers evaluate a dozen
-    legs per control tick, and numpy's per-call overhead, not arithmetic, was the cost).
+    The per-tick controllers evaluate a dozen legs per control tick (every planted leg at
+    two body yaws), and on 3-vectors numpy's per-call overhead, not arithmetic, was the
+    cost; the same formula, round-off apart.
     """
-    m = np.sqrt(np.maximum(np.linalg.det(jac @ np.swapaxes(jac, -1, -2)), 0.0))
-    r = np.prod(np.clip(4.0 * (q - lower) * (upper - q) / (upper - lower) ** 2, 0.0, 1.0), axis=-1)
-    bad = (m <= 0.0) | (r <= 0.0)
-    with np.errstate(divide="ignore"):
-        return np.where(bad, SINGULAR, np.log(np.where(bad, 1.0, m)) + beta * np.log(np.where(bad, 1.0, r)))
+    r = 1.0
+    for x, lo, hi in zip(q, lower, upper, strict=True):
+        f = 4.0 * (x - lo) * (hi - x) / (hi - lo) ** 2
+        r *= 0.0 if f < 0.0 else 1.0 if f > 1.0 else f  # clipped to [0, 1]
+    if manip <= 0.0 or r <= 0.0:
+        return SINGULAR
+    return math.log(manip) + beta * math.log(r)
 
 
 class ConditioningPotential:
