@@ -30,7 +30,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,6 +57,19 @@ class Command:
     q_ref: Array
 
 
+class BoundController(Protocol):
+    """What the runtime reads of a synthesis controller: its law, resources and printed name."""
+
+    @property
+    def law(self) -> str: ...
+    @property
+    def input(self) -> tuple[str, ...]: ...
+    @property
+    def output(self) -> tuple[str, ...]: ...
+    @property
+    def name(self) -> str: ...
+
+
 @dataclass(frozen=True)
 class Binding:
     """A controller's resources: ``law`` (the spec's law name) on ``inputs`` moving ``outputs``."""
@@ -67,13 +80,13 @@ class Binding:
     name: str = ""
 
     @classmethod
-    def of(cls, controller: Any) -> Binding:
-        """From a synthesis controller (anything with ``law``, ``input``, ``output``, ``name``)."""
+    def of(cls, controller: BoundController) -> Binding:
+        """From a synthesis controller (the runtime never imports synthesis: it reads this protocol)."""
         return cls(
             str(controller.law),
             tuple(str(r) for r in controller.input),
             tuple(str(r) for r in controller.output),
-            str(getattr(controller, "name", controller.law)),
+            str(controller.name),
         )
 
 

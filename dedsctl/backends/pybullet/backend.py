@@ -148,7 +148,7 @@ class PyBulletBackend:
         self.sim_steps_total += ex.sim_steps
         return StepResult(
             state=before.state,
-            action=str(getattr(composite, "name", "?")),
+            action=str(composite.name),
             next_state=after.state,
             yaw_change=after.yaw - before.yaw,
             body_height=after.body_height,
