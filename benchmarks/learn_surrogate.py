@@ -75,11 +75,14 @@ class SurrogateBackend:
     """A :class:`~dedsctl.backends.base.Backend` that replays recorded physics steps at random."""
 
     def __init__(self, pool: Pool, supervisor: Any, start: str, yaw_pool: np.ndarray,
-                 context: bool = True, prior: float = PRIOR) -> None:
+                 context: str = "turned", prior: float = PRIOR, first_tries: bool = False) -> None:
         self.pool = pool
         self.context = context
         self.prior = prior
         self.turned = False
+        self.previous: tuple[str, str] | None = None
+        self.first_tries = first_tries
+        self.executed: set[tuple[str, str]] = set()
         self.supervisor = supervisor
         self.start = start
         self.yaw_pool = yaw_pool
@@ -92,6 +95,7 @@ class SurrogateBackend:
             self.rng = np.random.default_rng(seed + 7_777)
         self.state = self.start
         self.turned = False
+        self.previous = None
         return self.observe()
 
     def observe(self) -> Observation:
@@ -99,7 +103,14 @@ class SurrogateBackend:
 
     def execute(self, composite: Any) -> StepResult:
         x, a = self.state, composite.name
-        recs = self.pool.get((self.turned, x, a)) if self.context else None
+        recs = None
+        if self.first_tries and (x, a) not in self.executed:
+            recs = self.pool.get(("first", x, a))
+        self.executed.add((x, a))
+        if recs is None and self.context == "previous" and self.previous is not None:
+            recs = self.pool.get(("after", *self.previous, x, a))
+        if self.context != "none" and not recs:
+            recs = self.pool.get((self.turned, x, a))
         recs = recs or self.pool.get((x, a))
         if recs and self.rng.random() >= self.prior / (len(recs) + self.prior):
             r = recs[int(self.rng.integers(len(recs)))]
@@ -112,6 +123,7 @@ class SurrogateBackend:
             h, tilt, fell = 0.12, 0.0, False
         self.state = y
         self.turned = abs(float(yaw)) >= TURNED
+        self.previous = (x, a)
         return StepResult(state=x, action=a, next_state=y, yaw_change=float(yaw), body_height=float(h),
                           tilt=float(tilt), converged=True, fell=bool(fell), sim_steps=0, wall_time=0.0)
 
@@ -123,13 +135,16 @@ def load_pool(runs: Sequence[Path]) -> tuple[Pool, str, np.ndarray]:
     """Every recorded step of the runs (and their trial-NN children) by (state, action), by context too.
 
     Keys: (x, a) -- all steps; (turned, x, a) -- the steps after a step that did (not) turn
-    TURNED rad, when there are at least CONTEXT_MIN of them (a reset counts as not turned).
+    TURNED rad, when there are at least CONTEXT_MIN of them (a reset counts as not turned);
+    ("after", x', a', x, a) -- the steps right after (x', a'), when there are at least CONTEXT_MIN;
+    ("first", x, a) -- each run's first try of (x, a).
+    A run still under way is read from its checkpoint's step records.
     """
     dirs: list[Path] = []
     for r in runs:
         r = Path(r)
-        dirs += sorted(p for p in r.glob("trial-*") if (p / "metrics.json").exists())
-        if (r / "metrics.json").exists():
+        dirs += sorted(p for p in r.glob("trial-*") if _steps_file(p) is not None)
+        if _steps_file(r) is not None:
             dirs.append(r)
     pool: Pool = {}
     ctx: Pool = {}
@@ -137,16 +152,24 @@ def load_pool(runs: Sequence[Path]) -> tuple[Pool, str, np.ndarray]:
     yaws = []  # the first recorded try of each (x, a) in each run
     for d in dirs:
         seen: set[tuple[str, str]] = set()
-        steps = json.loads((d / "metrics.json").read_text())["steps"]
+        f = _steps_file(d)
+        assert f is not None
+        data = json.loads(f.read_text())
+        steps = data["steps"] if f.name == "metrics.json" else data["records"]
         starts.add(steps[0]["state"])
         turned = False
+        prev: tuple[str, str] | None = None
         for s in steps:
             keep = {k: s[k] for k in ("next_state", "yaw_change", "body_height", "tilt", "fell")}
             pool.setdefault((s["state"], s["action"]), []).append(keep)
             ctx.setdefault((turned, s["state"], s["action"]), []).append(keep)
+            if prev is not None:
+                ctx.setdefault(("after", *prev, s["state"], s["action"]), []).append(keep)
+            prev = None if s.get("reset") else (s["state"], s["action"])
             if (s["state"], s["action"]) not in seen:
                 seen.add((s["state"], s["action"]))
                 yaws.append(s["yaw_change"])
+                pool.setdefault(("first", s["state"], s["action"]), []).append(keep)
             turned = not s.get("reset") and abs(s["yaw_change"]) >= TURNED
     for key, recs in ctx.items():
         if len(recs) >= CONTEXT_MIN:
@@ -156,17 +179,25 @@ def load_pool(runs: Sequence[Path]) -> tuple[Pool, str, np.ndarray]:
     return pool, starts.pop(), np.asarray(yaws)
 
 
+def _steps_file(d: Path) -> Path | None:
+    """metrics.json of a finished run, else the checkpoint of one under way."""
+    for name in ("metrics.json", "checkpoint.json"):
+        if (d / name).exists():
+            return d / name
+    return None
+
+
 _CTX: dict[str, Any] = {}
 
 
-def _init(runs: list[str], spec: str, context: bool, prior: float) -> None:
+def _init(runs: list[str], spec: str, context: str, prior: float, first_tries: bool) -> None:
     from dedsctl.learning import ActionSpace
     from dedsctl.learning.trials import load_supervisor
 
     pool, start, yaws = load_pool([Path(r) for r in runs])
     sup = load_supervisor(Path(spec))
-    _CTX.update(context=context, prior=prior, pool=pool, start=start, yaws=yaws, sup=sup,
-                actions=ActionSpace(sup))
+    _CTX.update(context=context, prior=prior, first_tries=first_tries, pool=pool, start=start, yaws=yaws,
+                sup=sup, actions=ActionSpace(sup))
 
 
 def run_one(method: str, settings: dict[str, Any], seed: int, task_name: str,
@@ -178,7 +209,8 @@ def run_one(method: str, settings: dict[str, Any], seed: int, task_name: str,
 
     t0 = time.process_time()
     actions, sup = _CTX["actions"], _CTX["sup"]
-    backend = SurrogateBackend(_CTX["pool"], sup, _CTX["start"], _CTX["yaws"], _CTX["context"], _CTX["prior"])
+    backend = SurrogateBackend(_CTX["pool"], sup, _CTX["start"], _CTX["yaws"], _CTX["context"], _CTX["prior"],
+                               _CTX["first_tries"])
     cfg = learner_config({**settings, "seed": seed})
     task = get_task(task_name)
     model = None
@@ -229,8 +261,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--task", default="turn-ccw")
     ap.add_argument("--model", default=None, help="transfer: start from this run's model (--model RUN)")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--no-context", action="store_true",
-                    help="draw from all recorded steps of (x, a), whatever came before (a kinder surrogate)")
+    ap.add_argument("--context", choices=["none", "turned", "previous"], default="turned",
+                    help="what a draw is conditioned on: nothing; whether the previous step turned "
+                    f"≥ {TURNED} rad; the exact previous (state, action) first, then that")
+    ap.add_argument("--first-tries", action="store_true",
+                    help="a pair's first execution draws from the recorded first tries of that pair "
+                    "(physics: a first try comes from an exploring posture, and is often lucky or unlucky)")
     ap.add_argument("--prior", type=float, default=PRIOR, help="weight of the untried-pair draw (0: none)")
     ap.add_argument("--steps", type=int, default=None, help="steps per run (default: LearnerConfig's)")
     ap.add_argument("--json", default=None, help="write every run's summary here")
@@ -257,12 +293,12 @@ def main(argv: Sequence[str] | None = None) -> None:
         methods = {n: {**s, "steps": a.steps} for n, s in methods.items()}
     seeds = range(a.first_seed, a.first_seed + a.seeds)
     t0 = time.time()
-    init = (a.runs, a.spec, not a.no_context, a.prior)
+    init = (a.runs, a.spec, a.context, a.prior, a.first_tries)
     with ProcessPoolExecutor(a.jobs, initializer=_init, initargs=init) as ex:
         futs = [ex.submit(run_one, n, s, seed, a.task, a.model) for n, s in methods.items() for seed in seeds]
         rows = [f.result() for f in futs]
     print(f"surrogate of {', '.join(a.runs)}; task {a.task}; seeds {seeds.start}..{seeds.stop - 1}; "
-          f"{time.time() - t0:.0f} s wall; context {not a.no_context}, prior {a.prior}")
+          f"{time.time() - t0:.0f} s wall; context {a.context}, prior {a.prior}, first tries {a.first_tries}")
     for n, s in methods.items():
         print(f"  {n}: {json.dumps(s)}")
     print(table(rows, list(methods)))

@@ -128,6 +128,8 @@ LOCK_ACTIONS = [f"a{i}" for i in range(8)]
 #: the one action in each ring state that steps on round the ring (the others fall back to the start)
 LOCK_KEY = {s: LOCK_ACTIONS[(3 * i + 2) % 8] for i, s in enumerate(LOCK_RING)}
 LOCK_ENTER, LOCK_LOOP = "a0", "a1"
+#: lucky=True: a self-loop at the start state whose first try turns LUCKY_FIRST, every later one LUCKY_LATER
+LOCK_LUCKY, LUCKY_FIRST, LUCKY_LATER = "a2", 0.6, -0.2
 
 
 class LockSupervisor:
@@ -169,11 +171,13 @@ class LockBackend:
 
     predicates = LockSupervisor.predicates
 
-    def __init__(self, seed: int = 0, noise: float = 0.02) -> None:
+    def __init__(self, seed: int = 0, noise: float = 0.02, lucky: bool = False) -> None:
         self.rng = np.random.default_rng(seed)
         self.noise = noise
         self.state = LOCK_START
         self.yaw = 0.0
+        self.lucky = lucky  # LOCK_LUCKY's first try is lucky (as a physics first try from an odd posture)
+        self.lucky_tries = 0
 
     def reset(self, seed: int | None = None) -> Observation:
         if seed is not None:
@@ -186,7 +190,10 @@ class LockBackend:
 
     def execute(self, composite) -> StepResult:
         x, name = self.state, composite.name
-        if x == LOCK_START:
+        if x == LOCK_START and self.lucky and name == LOCK_LUCKY:
+            y, dyaw = x, LUCKY_FIRST if self.lucky_tries == 0 else LUCKY_LATER
+            self.lucky_tries += 1
+        elif x == LOCK_START:
             y, dyaw = (LOCK_RING[0], -0.05) if name == LOCK_ENTER else (x, 0.05 if name == LOCK_LOOP else 0.0)
         elif name == LOCK_KEY[x]:
             i = LOCK_RING.index(x)

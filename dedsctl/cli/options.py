@@ -70,7 +70,8 @@ _SCHEDULE = {
     "eps_decay": "kind",
 }
 _LEARNER = ("steps", "alpha", "gamma", "plan_every", "checkpoint_every", "window", "explore", "plan",
-            "rmax_known", "rmax_reward", "ucb_c", "gait_rate", "gait_confirm")
+            "rmax_known", "rmax_reward", "ucb_c", "lcb_c", "transfer_weight", "optimism_end",
+            "optimism_patience", "gait_rate", "gait_confirm")
 
 
 def learner_options(fn: F) -> F:
@@ -102,6 +103,17 @@ def learner_options(fn: F) -> F:
                      help="rmax/ucb: reward per step assumed for an untried pair "
                      "[best seen + span of rewards seen]"),
         click.option("--ucb-c", type=float, help="ucb: bonus c·(reward span)/√n(x,a) [0.5]"),
+        click.option("--lcb-c", type=float,
+                     help="pessimism to exploit: greedy and frozen evaluation policy planned on "
+                     "r̄(x,a) − c·(reward span)/√n(x,a) [0: on the means]"),
+        click.option("--transfer-weight", type=float,
+                     help="with --model: a transferred observation counts as this many own tries in "
+                     "the n(x,a) of the confidence bounds [1]"),
+        click.option("--optimism-end", type=click.Choice(["decay", "plateau"]),
+                     help="rmax/ucb: all-out optimism ends with the ε decay, or once the greedy rate "
+                     "on the model stopped rising for --optimism-patience steps [decay]"),
+        click.option("--optimism-patience", type=int,
+                     help="plateau: steps without a new best greedy rate that end all-out optimism [100]"),
         click.option("--gait-rate", type=float,
                      help="steps_to_gait: the greedy policy's long-run rate on the model that counts "
                      "as found [0.324]"),

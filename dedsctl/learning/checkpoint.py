@@ -95,6 +95,7 @@ class _Checkpoint(_Closed):
     start_state: StrictStr | None = None
     resets: StrictInt = Field(0, ge=0)
     resumes: list[StrictInt] = Field(default_factory=list)
+    optimism_ended_at: StrictInt | None = Field(None, ge=0)
 
 
 def validate_checkpoint(

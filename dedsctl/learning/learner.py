@@ -39,7 +39,7 @@ initial stable posture and carries on learning from the checkpoint's counts.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -47,14 +47,18 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from dedsctl.backends.base import Backend, StepResult, judge_step
 from dedsctl.learning.actions import ActionSpace
 from dedsctl.learning.analysis import best_policy
-from dedsctl.learning.empirical import run_mdp
+from dedsctl.learning.empirical import empirical_mdp, fall_counts
 from dedsctl.learning.exploration import EpsilonSchedule
 from dedsctl.learning.metrics import greedy_rate_on_model
 from dedsctl.learning.model import MEASUREMENTS, TransitionModel
-from dedsctl.learning.planning import ExploreMethod, PlanMethod, Planner, optimism_for
+from dedsctl.learning.planning import ExploreMethod, PlanMethod, Planner, optimism_for, reward_span
 from dedsctl.learning.tasks import Task
+from dedsctl.learning.value_iteration import confidence_term
 
 StepCallback = Callable[["Learner", dict[str, Any]], None]
+
+#: optimism_end=plateau: a greedy rate counts as a new best if it beats the best so far by this fraction.
+PLATEAU_RISE = 0.01
 
 
 class LearnerConfig(BaseModel):
@@ -97,9 +101,25 @@ class LearnerConfig(BaseModel):
         description="reward per step an unknown pair is assumed to pay (None: best seen + span seen)",
     )
     ucb_c: float = Field(0.5, ge=0.0, description="ucb: bonus c·(reward span)/√n(x,a)")
+    lcb_c: float = Field(
+        0.0, ge=0.0, description="pessimism to exploit: the greedy and the frozen evaluation policy are "
+        "planned on the lower confidence bound r̄(x,a) − c·(reward span)/√n(x,a) (0: on the means)",
+    )
+    transfer_weight: float = Field(
+        1.0, gt=0.0, le=1.0, description="with --model: a transferred observation counts as this many of "
+        "the run's own tries in n(x,a) of the confidence bounds (p̂ and r̄ keep every count)",
+    )
     optimism_through_decay: bool = Field(
         True, description="rmax / ucb: every step of the ε decay is optimistic (then the floor's share); "
         "False: a step is optimistic with probability ε throughout, greedy otherwise",
+    )
+    optimism_end: Literal["decay", "plateau"] = Field(
+        "decay", description="rmax / ucb: when all-out optimism ends: at the end of the ε decay, or "
+        "(plateau) earlier, once the greedy policy's long-run rate on the model has not risen for "
+        "optimism_patience steps (then ε is the floor)",
+    )
+    optimism_patience: int = Field(
+        100, ge=1, description="plateau: steps without a new best greedy rate that end all-out optimism"
     )
     gait_rate: float = Field(
         0.324,
@@ -150,7 +170,9 @@ class Learner:
         self.start_state: str | None = None
         self.resets = 0
         self.resumes: list[int] = []
+        self.optimism_ended_at: int | None = None  # optimism_end=plateau: the step all-out optimism ended
         self._terminal_cache: dict[str, bool] = {}
+        self.own_tries: dict[tuple[str, str], int] = {}  # n(x, a) of this run's steps (not transferred)
         self.planner = Planner(config.plan, config.gamma, self._terminal, actions.names, config.sweep_budget)
 
     def _terminal(self, s: str) -> bool:
@@ -181,9 +203,23 @@ class Learner:
         return obs.state
 
     # ------------------------------------------------------------------ policy
+    def exploit_names(self, x: str) -> list[str]:
+        """The actions a greedy step in x chooses among: with ``lcb_c``, the tried ones (if any).
+
+        Why: under a lower confidence bound an untried pair is the worst case, not ``q_init``;
+        a greedy step that took it because every tried pair's bound is below 0 would be an
+        exploratory step in disguise (and a frozen policy would rest on it).
+        """
+        names = list(self.actions.names(x))
+        if self.config.lcb_c:
+            tried = self.model.tried(x)
+            known = [a for a in names if a in tried]
+            return known or names
+        return names
+
     def greedy_action(self, x: str) -> str | None:
         """Deterministic greedy choice (ties: tried before untried, then by name) for reports and freezing."""
-        names = self.actions.names(x)
+        names = self.exploit_names(x)
         if not names:
             return None
         tried = self.model.tried(x)
@@ -218,16 +254,42 @@ class Learner:
         if self.config.explore != "egreedy":
             # optimism all the way down the ε decay, then at the floor's rate (see the module docstring)
             through = self.config.optimism_through_decay
-            if (through and self.step_index < self.config.schedule.decay_steps) or (
+            if (through and self.all_out_optimism()) or (
                 epsilon > 0.0 and self.rng.random() < epsilon
             ):
                 if self.planner.optimism is None:
                     self.plan()
                 return self.planner.optimistic_choice(self.model, x, names, self.rng), True
-            return self.model.greedy(x, names, self.rng), False
+            return self.model.greedy(x, self.exploit_names(x), self.rng), False
         if epsilon > 0.0 and self.rng.random() < epsilon:
             return names[int(self.rng.integers(len(names)))], True
-        return self.model.greedy(x, names, self.rng), False
+        return self.model.greedy(x, self.exploit_names(x), self.rng), False
+
+    def all_out_optimism(self) -> bool:
+        """Is every step optimistic now (rmax / ucb)?  Until the ε decay ends, or the plateau."""
+        return self.step_index < self.config.schedule.decay_steps and self.optimism_ended_at is None
+
+    def _check_plateau(self) -> None:
+        """optimism_end=plateau: end all-out optimism once the greedy rate stopped rising.
+
+        Why: all-out optimism tries each pair about once (hundreds of pairs, every one worth
+        R_max untried), so the model's best cycle rests on single, often lucky, tries until
+        greedy steps re-take it.  The records show the greedy rate reaching its final level
+        long before the decay ends; waiting for the fixed end only postpones that correction.
+        A rise counts if it exceeds the best so far by ``PLATEAU_RISE`` (relative): a re-try
+        that moves a mean by a hair is not a new cycle.  The learner's own figure, no task
+        threshold: what "good" is stays the model's business.
+        """
+        cfg = self.config
+        if cfg.optimism_end != "plateau" or not self.all_out_optimism() or cfg.explore == "egreedy":
+            return
+        best, since = None, 0
+        for rec in self.records:
+            g = rec.get("greedy_rate")
+            if g is not None and g > 0.0 and (best is None or g > best + PLATEAU_RISE * abs(best)):
+                best, since = g, rec["step"]
+        if best is not None and self.step_index - since >= cfg.optimism_patience:
+            self.optimism_ended_at = self.step_index
 
     # ------------------------------------------------------------------ one step
     def step(self) -> dict[str, Any]:
@@ -237,8 +299,8 @@ class Learner:
         assert self.state is not None
         t = self.step_index
         sched = self.config.schedule
-        eps = sched.epsilon(t)
         evaluating = sched.in_evaluation(t)
+        eps = sched.epsilon(t) if self.optimism_ended_at is None or evaluating else sched.floor
         x = self.state
         a, explored = self.choose(x, eps, evaluating)
         res: StepResult = self.backend.execute(self.actions.composite(a))
@@ -254,6 +316,7 @@ class Learner:
         self.model.update(
             x_obs, a, y, r, next_value, self.config.alpha, self.config.gamma, meas, self.config.alpha_visits
         )
+        self.own_tries[(x_obs, a)] = self.own_tries.get((x_obs, a), 0) + 1
         rec: dict[str, Any] = {
             "step": t,
             "state": x_obs,
@@ -284,6 +347,7 @@ class Learner:
             self.resets += 1
         self.records.append(rec)
         self.step_index += 1
+        self._check_plateau()
         self.state = None if terminal else y
         if terminal:
             self.begin()
@@ -305,17 +369,50 @@ class Learner:
             self.model.assign_q3(planner.exploitation_q3(self.model))
             return
         opt = optimism_for(cfg.explore, self.model, cfg.gamma, cfg.rmax_known, cfg.rmax_reward, cfg.ucb_c)
-        self.planner.update(self.model, changed, opt)
+        self.planner.update(self.model, changed, opt, self.penalty(), self.support())
         self.model.assign_q3(self.planner.exploitation_q3(self.model))
+
+    def penalty(self) -> float:
+        """β of the exploitation's lower confidence bound r̄ − β/√n (``lcb_c`` × the reward span)."""
+        return self.config.lcb_c * reward_span(self.model) if self.config.lcb_c else 0.0
+
+    def support(self) -> dict[tuple[str, str], float] | None:
+        """n(x, a) for the confidence bounds: own tries + ``transfer_weight`` × transferred ones.
+
+        None when every observation counts fully (no transfer, or weight 1).  Why: a count
+        transferred from another task's run was measured in that run's contexts (and, when
+        re-priced, for another reward); weighting it below one of the run's own tries makes
+        optimism re-check such a pair before pessimism lets the greedy policy rest on it.
+        """
+        w = self.config.transfer_weight
+        if w == 1.0 or self.model.n_observations == sum(self.own_tries.values()):
+            return None
+        out: dict[tuple[str, str], float] = {}
+        for x, a in self.model.pairs():
+            own = self.own_tries.get((x, a), 0)
+            out[(x, a)] = own + w * (self.model.count(x, a) - own)
+        return out
 
     def _best_long_run_policy(self) -> dict[str, str]:
         """The policy with the best long-run average reward on the run's MDP (multichain policy iteration).
 
         Why at the freeze: the planned values are discounted (γ), and the evaluation measures a
         long-run rate; with a model to plan on, the evaluated policy should be the one that model
-        rates best by that measure, not an approximation of it.
+        rates best by that measure, not an approximation of it.  With ``lcb_c`` the rewards are
+        the lower confidence bounds the greedy policy is planned on: a frozen policy must not
+        rest on a pair whose one lucky try is all the model knows of it.
         """
-        mdp = run_mdp(self.model, self.start_state, self.actions.is_safe, self.actions.names, self.records)
+        assert self.start_state is not None
+        beta, support = self.penalty(), self.support()
+
+        def lower_bound(x: str, a: str, y: str) -> float:
+            n = support.get((x, a), 0.0) if support is not None else self.model.count(x, a)
+            return self.model.mean_reward(x, a, y) + confidence_term(0.0, beta, n)
+
+        mdp = empirical_mdp(
+            self.model, self.start_state, is_unsafe=self._terminal, allowed=self.actions.names,
+            reward=lower_bound if beta else None, falls=fall_counts(self.records),
+        )
         return {s: a for s, a in best_policy(mdp).policy.items() if self.model.count(s, a)}
 
     def greedy_rate(self, records: list[dict[str, Any]] | None = None) -> float | None:
@@ -359,6 +456,7 @@ class Learner:
             "start_state": self.start_state,
             "resets": self.resets,
             "resumes": self.resumes,
+            "optimism_ended_at": self.optimism_ended_at,
         }
 
     def load_state_dict(self, data: Mapping[str, Any]) -> None:
@@ -367,8 +465,13 @@ class Learner:
         self.rng = np.random.default_rng()
         self.rng.bit_generator.state = data["rng"]
         self.records = list(data["records"])
+        self.own_tries = {}
+        for r in self.records:
+            key = (str(r["state"]), str(r["action"]))
+            self.own_tries[key] = self.own_tries.get(key, 0) + 1
         self.frozen_policy = dict(data["frozen_policy"]) if data.get("frozen_policy") is not None else None
         self.start_state = data.get("start_state")
         self.resets = int(data.get("resets", 0))
         self.resumes = list(data.get("resumes", []))
+        self.optimism_ended_at = data.get("optimism_ended_at")
         self.state = None  # the robot must be reset: physics state is not checkpointed

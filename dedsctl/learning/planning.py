@@ -25,19 +25,25 @@ considered, so exploring optimistically is as safe as exploring at random.
 from __future__ import annotations
 
 import heapq
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Literal
 
 import numpy as np
 
 from dedsctl.learning.model import TransitionModel
-from dedsctl.learning.value_iteration import Optimism, value_iteration
+from dedsctl.learning.value_iteration import Optimism, confidence_term, value_iteration
 
 PlanMethod = Literal["none", "vi", "sweep"]
 ExploreMethod = Literal["egreedy", "rmax", "ucb"]
 
 #: A value change below this (reward units) does not queue the predecessors in prioritized sweeping.
 SWEEP_THETA = 1e-4
+
+
+def reward_span(model: TransitionModel) -> float:
+    """max − min of the observed mean rewards r̄(x, a, y): the scale of both confidence bounds."""
+    means = [model.mean_reward(x, a, y) for x, a, y, _ in model.triples()]
+    return max(means) - min(means) if means else 0.0
 
 
 def optimism_for(
@@ -56,7 +62,7 @@ def optimism_for(
     if method == "egreedy":
         return None
     means = [model.mean_reward(x, a, y) for x, a, y, _ in model.triples()]
-    span = max(means) - min(means) if means else 0.0
+    span = reward_span(model)
     best = r_max if r_max is not None else (max(means) + span if means else 0.0)
     bonus = ucb_c * span if method == "ucb" else 0.0
     # An unknown pair is at least as good as a known pair with its first bonus, or the bonus of
@@ -85,16 +91,26 @@ class Planner:
         self.v: dict[str, float] = {}
         self.v_opt: dict[str, float] = {}
         self.optimism: Optimism | None = None
+        self.penalty = 0.0
+        self.support: Mapping[tuple[str, str], float] | None = None
+
+    def tries(self, model: TransitionModel, x: str, a: str) -> float:
+        """n(x, a) as the confidence bounds see it (the support given to :meth:`update`, else the count)."""
+        if self.support is not None and (x, a) in self.support:
+            return self.support[(x, a)]
+        return model.count(x, a)
 
     # ------------------------------------------------------------------ values of pairs
     def q_value(self, model: TransitionModel, x: str, a: str, optimistic: bool = False) -> float:
         """Σ_y p̂(x, a, y) [r̄ + γ V(y)] (+ bonus; unknown pairs: the optimistic value)."""
         opt = self.optimism if optimistic else None
-        n = model.count(x, a)
-        if opt is not None and n < opt.known:
+        n = self.tries(model, x, a)
+        if opt is not None and model.count(x, a) < opt.known:
             return opt.unknown_value
+        if not model.count(x, a):
+            return 0.0
         v = self.v_opt if optimistic else self.v
-        extra = opt.bonus / np.sqrt(n) if opt is not None and opt.bonus and n else 0.0
+        extra = confidence_term(opt.bonus if opt is not None else 0.0, 0.0 if optimistic else self.penalty, n)
         return sum(
             p * (model.mean_reward(x, a, y) + extra + self.gamma * v.get(y, 0.0))
             for y, p in model.p_hat(x, a).items()
@@ -111,16 +127,30 @@ class Planner:
         """
         vals = np.asarray([self.q_value(model, x, a, optimistic=True) for a in names])
         ties = np.flatnonzero(vals >= vals.max() - 1e-6)
-        counts = np.asarray([model.count(x, names[i]) for i in ties])
+        counts = np.asarray([self.tries(model, x, names[i]) for i in ties])
         ties = ties[counts == counts.min()]
         return names[int(ties[int(rng.integers(len(ties)))])]
 
     # ------------------------------------------------------------------ planning
-    def update(self, model: TransitionModel, changed: str | None, optimism: Optimism | None) -> None:
-        """Re-plan after the model changed at state ``changed`` (None: everything may have changed)."""
+    def update(
+        self,
+        model: TransitionModel,
+        changed: str | None,
+        optimism: Optimism | None,
+        penalty: float = 0.0,
+        support: Mapping[tuple[str, str], float] | None = None,
+    ) -> None:
+        """Re-plan after the model changed at state ``changed`` (None: everything may have changed).
+
+        ``penalty`` β: the exploitation values are planned on the lower confidence bound
+        r̄(x, a) − β/√n(x, a) (pessimism to exploit); ``support``: n(x, a) of every bound
+        where it is not the count (transferred observations weighted).
+        """
         if self.method == "none":
             return
         full = self.method == "vi" or changed is None or not self.v
+        full = full or penalty != self.penalty or support != self.support
+        self.penalty, self.support = penalty, support
         self.v = self._plan(model, self.v, None, changed, full)
         if optimism is not None:
             # A new R_max or bonus scale moves every optimistic value: plan those in full.
@@ -146,6 +176,8 @@ class Planner:
                 allowed=self.allowed,
                 optimism=opt,
                 v0=v or None,
+                penalty=0.0 if opt is not None else self.penalty,
+                support=self.support,
             )
             return dict(vi.v)
         return self._sweep(model, dict(v), opt, changed)
@@ -156,12 +188,12 @@ class Planner:
         best = -np.inf
         known = opt.known if opt is not None else 1
         for a in self.allowed(x):
-            n = model.count(x, a)
-            if n < known:
+            n = self.tries(model, x, a)
+            if model.count(x, a) < known:
                 if opt is not None:
                     best = max(best, opt.unknown_value)
                 continue
-            extra = opt.bonus / np.sqrt(n) if opt is not None and opt.bonus else 0.0
+            extra = confidence_term(opt.bonus if opt is not None else 0.0, 0.0 if opt else self.penalty, n)
             q = sum(
                 p * (model.mean_reward(x, a, y) + extra + self.gamma * v.get(y, 0.0))
                 for y, p in model.p_hat(x, a).items()
@@ -200,10 +232,12 @@ class Planner:
         return v
 
     def exploitation_q3(self, model: TransitionModel) -> dict[tuple[str, str, str], float]:
-        """Q(x, a, y) = r̄(x, a, y) + γ V(y) for every observed triple (what the model's values become)."""
+        """Q(x, a, y) = r̄(x, a, y) − β/√n(x, a) + γ V(y) for every observed triple (the model's values)."""
         out = {}
         for x, a, y, _ in model.triples():
-            out[(x, a, y)] = (
-                0.0 if self.is_terminal(x) else model.mean_reward(x, a, y) + self.gamma * self.v.get(y, 0.0)
-            )
+            if self.is_terminal(x):
+                out[(x, a, y)] = 0.0
+                continue
+            pen = confidence_term(0.0, self.penalty, self.tries(model, x, a))
+            out[(x, a, y)] = model.mean_reward(x, a, y) + pen + self.gamma * self.v.get(y, 0.0)
         return out

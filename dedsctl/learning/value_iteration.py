@@ -32,6 +32,8 @@ RewardFn = Callable[[str, str, str], float]
 
 #: Every this many sweeps, the current greedy policy is evaluated exactly (modified policy iteration).
 EVALUATE_EVERY = 8
+#: The least support a confidence bound divides by (a transferred pair weighted to almost nothing).
+MIN_SUPPORT = 1e-3
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,13 @@ class ValueIterationResult:
     converged: bool
 
 
+def confidence_term(bonus: float, penalty: float, n: float) -> float:
+    """(bonus − penalty)/√n: what a confidence bound adds to a pair's mean reward after n tries."""
+    if not (bonus or penalty):
+        return 0.0
+    return (bonus - penalty) / float(np.sqrt(max(n, MIN_SUPPORT)))
+
+
 def value_iteration(
     model: TransitionModel,
     gamma: float,
@@ -71,6 +80,8 @@ def value_iteration(
     max_iter: int = 100_000,
     optimism: Optimism | None = None,
     v0: Mapping[str, float] | None = None,
+    penalty: float = 0.0,
+    support: Mapping[tuple[str, str], float] | None = None,
 ) -> ValueIterationResult:
     """Value iteration over the model's observed triples.
 
@@ -81,6 +92,13 @@ def value_iteration(
     of the iteration and a state with such a pair among ``allowed(x)`` is worth at
     least ``optimism.unknown_value``.  ``v0`` warm-starts the iteration (the values of
     the previous step: one new observation moves them little).
+
+    ``penalty`` β makes the values *pessimistic*: a pair's expected reward is lowered by
+    β/√n(x, a) (a lower confidence bound), so a pair tried once must look much better than
+    a well-tried one to be preferred.  ``support`` gives the n(x, a) of both bounds where it
+    is not the count (``optimism.known`` stays on the counts): a transferred observation may count for
+    less than one of the run's own (:class:`~dedsctl.learning.learner.LearnerConfig`'s
+    ``transfer_weight``).
     """
     if not 0.0 <= gamma < 1.0:
         raise ValueError("value iteration needs 0 <= gamma < 1")
@@ -93,6 +111,10 @@ def value_iteration(
     known = optimism.known if optimism is not None else 1
     rows = {(x, a): (row, rsum) for x, a, row, rsum in model.rows()}
     n_of = {pair: sum(row.values()) for pair, (row, _) in rows.items()}
+
+    def tries(x: str, a: str) -> float:
+        return support.get((x, a), n_of.get((x, a), 0)) if support is not None else n_of.get((x, a), 0)
+
     for x, a in rows:
         if terminal(x):
             continue
@@ -120,7 +142,7 @@ def value_iteration(
     for i, (x, a) in enumerate(pairs):
         row, rsum = rows[(x, a)]
         n = n_of[(x, a)]
-        extra = optimism.bonus / np.sqrt(n) if optimism is not None and optimism.bonus else 0.0
+        extra = confidence_term(optimism.bonus if optimism is not None else 0.0, penalty, tries(x, a))
         for y in sorted(row):
             p_of.append(i)
             y_of.append(sidx[y])
