@@ -12,7 +12,8 @@ actions teach the most, slow later), and offer a linear decay too.
 
 from __future__ import annotations
 
-from typing import Literal
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -51,3 +52,23 @@ class EpsilonSchedule(BaseModel):
         if self.floor == 0.0 or self.start == 0.0:  # geometric decay to 0 is undefined; fall back to linear
             return self.start * (1.0 - frac)
         return self.start * (self.floor / self.start) ** frac
+
+
+#: optimism_end=plateau: a greedy rate counts as a new best if it beats the best so far by this fraction.
+PLATEAU_RISE = 0.01
+
+
+def plateau_reached(records: Sequence[Mapping[str, Any]], step: int, patience: int) -> bool:
+    """Has the greedy rate (``greedy_rate`` of the step records) not risen for ``patience`` steps?
+
+    A rise counts if it beats the best so far by ``PLATEAU_RISE`` (relative): a re-try that
+    moves a mean by a hair is not a new cycle.  Only a positive rate counts as found.  The
+    learner's own figure, no task threshold: what "good" is stays the model's business.
+    """
+    best: float | None = None
+    since = 0
+    for rec in records:
+        g = rec.get("greedy_rate")
+        if g is not None and g > 0.0 and (best is None or g > best + PLATEAU_RISE * abs(best)):
+            best, since = g, int(rec["step"])
+    return best is not None and step - since >= patience

@@ -39,112 +39,23 @@ initial stable posture and carries on learning from the checkpoint's counts.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from dedsctl.backends.base import Backend, StepResult, judge_step
 from dedsctl.learning.actions import ActionSpace
 from dedsctl.learning.analysis import best_policy
 from dedsctl.learning.empirical import empirical_mdp, fall_counts
-from dedsctl.learning.exploration import EpsilonSchedule
+from dedsctl.learning.exploration import plateau_reached
 from dedsctl.learning.metrics import greedy_rate_on_model
 from dedsctl.learning.model import MEASUREMENTS, TransitionModel
-from dedsctl.learning.planning import ExploreMethod, PlanMethod, Planner, optimism_for, reward_span
+from dedsctl.learning.planning import Planner, optimism_for, reward_span, weighted_support
+from dedsctl.learning.settings import LearnerConfig
 from dedsctl.learning.tasks import Task
 from dedsctl.learning.value_iteration import confidence_term
 
 StepCallback = Callable[["Learner", dict[str, Any]], None]
-
-#: optimism_end=plateau: a greedy rate counts as a new best if it beats the best so far by this fraction.
-PLATEAU_RISE = 0.01
-
-
-class LearnerConfig(BaseModel):
-    """Every learning parameter (stored in ``config.json`` so a run can be repeated)."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    steps: int = Field(1500, ge=1, description="total transitions, learning plus evaluation")
-    seed: int = Field(0, ge=0)
-    alpha: float = Field(0.2, gt=0.0, le=1.0, description="learning rate α")
-    alpha_visits: bool = Field(
-        True,
-        description="step size max(α, 1/n(x,a,y)): a triple's first observation sets its value to the target",
-    )
-    gamma: float = Field(0.9, ge=0.0, lt=1.0, description="discount factor γ")
-    q_init: float = Field(0.0, description="value of untried actions")
-    schedule: EpsilonSchedule = Field(default_factory=EpsilonSchedule)
-    supervised: bool = True
-    reset_on_violation: bool = Field(
-        True, description="end the episode and reset the robot after an unsafe state"
-    )
-    explore: ExploreMethod = Field(
-        "ucb", description="what an exploratory step (probability ε) does: egreedy, a random action (the "
-        "paper's); rmax / ucb, the best action on optimistic values planned on the empirical model "
-        "(R-max; MBIE-EB bonus for rarely tried actions)",
-    )
-    plan: PlanMethod = Field(
-        "vi", description="after each step: vi (value iteration on p̂), sweep (prioritized sweeping), "
-        "none (on-line Q-learning only, as in the paper)",
-    )
-    plan_every: int | None = Field(
-        None, ge=1, description="plan every N steps (default 1; given alone: plan=vi)"
-    )
-    sweep_budget: int = Field(100, ge=1, description="state backups per step of prioritized sweeping")
-    rmax_known: int = Field(
-        1, ge=1, description="rmax: a (state, action) pair is known after this many tries"
-    )
-    rmax_reward: float | None = Field(
-        None,
-        description="reward per step an unknown pair is assumed to pay (None: best seen + span seen)",
-    )
-    ucb_c: float = Field(0.5, ge=0.0, description="ucb: bonus c·(reward span)/√n(x,a)")
-    lcb_c: float = Field(
-        0.0, ge=0.0, description="pessimism to exploit: the greedy and the frozen evaluation policy are "
-        "planned on the lower confidence bound r̄(x,a) − c·(reward span)/√n(x,a) (0: on the means)",
-    )
-    transfer_weight: float = Field(
-        1.0, gt=0.0, le=1.0, description="with --model: a transferred observation counts as this many of "
-        "the run's own tries in n(x,a) of the confidence bounds (p̂ and r̄ keep every count)",
-    )
-    optimism_through_decay: bool = Field(
-        True, description="rmax / ucb: every step of the ε decay is optimistic (then the floor's share); "
-        "False: a step is optimistic with probability ε throughout, greedy otherwise",
-    )
-    optimism_end: Literal["decay", "plateau"] = Field(
-        "decay", description="rmax / ucb: when all-out optimism ends: at the end of the ε decay, or "
-        "(plateau) earlier, once the greedy policy's long-run rate on the model has not risen for "
-        "optimism_patience steps (then ε is the floor)",
-    )
-    optimism_patience: int = Field(
-        100, ge=1, description="plateau: steps without a new best greedy rate that end all-out optimism"
-    )
-    gait_rate: float = Field(
-        0.324,
-        description="steps_to_gait: the greedy policy's long-run rate on the model that counts as the gait",
-    )
-    gait_confirm: float = Field(0.30, description="steps_to_gait: the evaluation rate that confirms it")
-    checkpoint_every: int = Field(100, ge=1)
-    window: int = Field(50, ge=1, description="moving-average window of the learning curve (steps)")
-
-    @model_validator(mode="before")
-    @classmethod
-    def _plan_every_alone_means_vi(cls, data: Any) -> Any:
-        # Before --plan existed, --plan-every N alone switched value-iteration planning on.
-        if isinstance(data, dict) and data.get("plan_every") and "plan" not in data:
-            data = {**data, "plan": "vi"}
-        return data
-
-    @model_validator(mode="after")
-    def _optimism_needs_a_planner(self) -> LearnerConfig:
-        if self.explore != "egreedy" and self.plan == "none":
-            raise ValueError(
-                f"explore={self.explore} values actions by planning on the model; use plan=vi or sweep"
-            )
-        return self
-
 
 class Learner:
     """Runs steps on a backend and keeps the model, the RNG and the per-step records."""
@@ -274,21 +185,13 @@ class Learner:
 
         Why: all-out optimism tries each pair about once (hundreds of pairs, every one worth
         R_max untried), so the model's best cycle rests on single, often lucky, tries until
-        greedy steps re-take it.  The records show the greedy rate reaching its final level
-        long before the decay ends; waiting for the fixed end only postpones that correction.
-        A rise counts if it exceeds the best so far by ``PLATEAU_RISE`` (relative): a re-try
-        that moves a mean by a hair is not a new cycle.  The learner's own figure, no task
-        threshold: what "good" is stays the model's business.
+        greedy steps re-take it; the records show the greedy rate at its final level long
+        before the decay ends, and waiting for the fixed end only postpones that correction.
         """
         cfg = self.config
-        if cfg.optimism_end != "plateau" or not self.all_out_optimism() or cfg.explore == "egreedy":
+        if cfg.optimism_end != "plateau" or cfg.explore == "egreedy" or not self.all_out_optimism():
             return
-        best, since = None, 0
-        for rec in self.records:
-            g = rec.get("greedy_rate")
-            if g is not None and g > 0.0 and (best is None or g > best + PLATEAU_RISE * abs(best)):
-                best, since = g, rec["step"]
-        if best is not None and self.step_index - since >= cfg.optimism_patience:
+        if plateau_reached(self.records, self.step_index, cfg.optimism_patience):
             self.optimism_ended_at = self.step_index
 
     # ------------------------------------------------------------------ one step
@@ -377,21 +280,17 @@ class Learner:
         return self.config.lcb_c * reward_span(self.model) if self.config.lcb_c else 0.0
 
     def support(self) -> dict[tuple[str, str], float] | None:
-        """n(x, a) for the confidence bounds: own tries + ``transfer_weight`` × transferred ones.
+        """n(x, a) of the confidence bounds: own tries + ``transfer_weight`` × transferred ones.
 
         None when every observation counts fully (no transfer, or weight 1).  Why: a count
-        transferred from another task's run was measured in that run's contexts (and, when
-        re-priced, for another reward); weighting it below one of the run's own tries makes
-        optimism re-check such a pair before pessimism lets the greedy policy rest on it.
+        transferred from another task's run was measured in that run's contexts (and is
+        re-priced for another reward); weighting it below one of the run's own tries keeps
+        pessimism from letting the greedy policy rest on it before the run re-took it.
         """
         w = self.config.transfer_weight
         if w == 1.0 or self.model.n_observations == sum(self.own_tries.values()):
             return None
-        out: dict[tuple[str, str], float] = {}
-        for x, a in self.model.pairs():
-            own = self.own_tries.get((x, a), 0)
-            out[(x, a)] = own + w * (self.model.count(x, a) - own)
-        return out
+        return weighted_support(self.model, self.own_tries, w)
 
     def _best_long_run_policy(self) -> dict[str, str]:
         """The policy with the best long-run average reward on the run's MDP (multichain policy iteration).
@@ -405,13 +304,17 @@ class Learner:
         assert self.start_state is not None
         beta, support = self.penalty(), self.support()
 
-        def lower_bound(x: str, a: str, y: str) -> float:
+        def bound(x: str, a: str, y: str) -> float:
             n = support.get((x, a), 0.0) if support is not None else self.model.count(x, a)
             return self.model.mean_reward(x, a, y) + confidence_term(0.0, beta, n)
 
+        # Shifted so that every bound is above the 0 the MDP gives a state where nothing was tried
+        # (its rules, docs/verify.md): the long-run ranking of the other policies is unchanged.
+        shift = 1.0 - min((bound(x, a, y) for x, a, y, _ in self.model.triples()), default=0.0)
         mdp = empirical_mdp(
             self.model, self.start_state, is_unsafe=self._terminal, allowed=self.actions.names,
-            reward=lower_bound if beta else None, falls=fall_counts(self.records),
+            reward=(lambda x, a, y: bound(x, a, y) + shift) if beta else None,
+            falls=fall_counts(self.records),
         )
         return {s: a for s, a in best_policy(mdp).policy.items() if self.model.count(s, a)}
 

@@ -72,6 +72,17 @@ def optimism_for(
     )
 
 
+def weighted_support(
+    model: TransitionModel, own: Mapping[tuple[str, str], int], weight: float
+) -> dict[tuple[str, str], float]:
+    """n(x, a) for the confidence bounds: the run's own tries plus ``weight`` × the transferred ones."""
+    out: dict[tuple[str, str], float] = {}
+    for x, a in model.pairs():
+        mine = own.get((x, a), 0)
+        out[(x, a)] = mine + weight * (model.count(x, a) - mine)
+    return out
+
+
 class Planner:
     """Keeps the exploitation (and optimistic) values consistent with the model, one step at a time."""
 
@@ -199,7 +210,18 @@ class Planner:
                 for y, p in model.p_hat(x, a).items()
             )
             best = max(best, q)
-        return 0.0 if best == -np.inf else float(best)
+        if best == -np.inf:
+            return self.unknown_state_value(model) if opt is None and self.penalty else 0.0
+        return float(best)
+
+    def unknown_state_value(self, model: TransitionModel) -> float:
+        """Pessimism: a safe state with no tried pair is worth the lowest bound seen, forever."""
+        bounds = [
+            model.mean_reward(x, a, y) + confidence_term(0.0, self.penalty, self.tries(model, x, a))
+            for x, a, y, _ in model.triples()
+            if not self.is_terminal(x)
+        ]
+        return min(bounds) / (1.0 - self.gamma) if bounds else 0.0
 
     def _sweep(
         self, model: TransitionModel, v: dict[str, float], opt: Optimism | None, start: str | None

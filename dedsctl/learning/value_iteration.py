@@ -97,8 +97,9 @@ def value_iteration(
     β/√n(x, a) (a lower confidence bound), so a pair tried once must look much better than
     a well-tried one to be preferred.  ``support`` gives the n(x, a) of both bounds where it
     is not the count (``optimism.known`` stays on the counts): a transferred observation may count for
-    less than one of the run's own (:class:`~dedsctl.learning.learner.LearnerConfig`'s
-    ``transfer_weight``).
+    less than one of the run's own (:class:`~dedsctl.learning.settings.LearnerConfig`'s
+    ``transfer_weight``).  Under a penalty, a safe state with no tried pair is worth the
+    lowest bound seen forever (min r̄ − β/√n, over 1 − γ) instead of 0.
     """
     if not 0.0 <= gamma < 1.0:
         raise ValueError("value iteration needs 0 <= gamma < 1")
@@ -161,8 +162,13 @@ def value_iteration(
     seg_starts = np.flatnonzero(np.r_[True, x_of_pair[1:] != x_of_pair[:-1]]) if len(pairs) else x_of_pair
     seg_states = x_of_pair[seg_starts]
     base = np.where(has_pair, floor, 0.0)
+    if penalty and optimism is None and len(rew_a):
+        # Pessimism: a safe state where nothing was tried is worth the worst bound seen, forever --
+        # not 0, or every tried pair's (negative) bound would make walking into the unknown look best.
+        unknown_state = ~has_pair & np.asarray([not terminal(s) for s in states], dtype=bool)
+        base[unknown_state] = float(rew_a.min()) / (1.0 - gamma)
     v = np.zeros(len(states)) if v0 is None else np.asarray([float(v0.get(s, 0.0)) for s in states])
-    v[~has_pair] = 0.0
+    v[~has_pair] = base[~has_pair]
     qpair = np.zeros(len(pairs))
     converged = False
     it = 0
