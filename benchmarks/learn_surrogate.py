@@ -26,6 +26,14 @@ with the yaw change of a random pair's first recorded try (what trying something
 in physics: 0.00 ± 0.15 rad, not the gait's 0.39 that dominates the pooled steps); the
 number of such steps is printed (``unrecorded``) so one can see how much of a result rests on them.
 
+Two variants bring the draw closer to what physics does with a pair the run has not tried
+yet: ``--context previous`` draws among the recorded steps that followed the same (state,
+action) first (then the coarse context, then all); ``--first-tries`` draws a pair's first
+execution in a surrogate run from the recorded *first tries* of that pair (a first try comes
+from whatever posture exploration left, and is often lucky or unlucky: the records'
+greedy rate peaks above what the gait turns on exactly those).  A run still under way is
+read from its checkpoint, so a source can be used while it records.
+
 The learner, the task, the supervisor and the metrics are the product's own
 (:class:`~dedsctl.learning.learner.Learner`, :func:`~dedsctl.learning.metrics.summarize`);
 only the backend is replaced.  Each method runs on the same seeds; the table gives mean ±

@@ -166,7 +166,9 @@ class LockBackend:
     +0.4 rad (else it stays, 0 rad); every other action falls back to the start.  The best
     cycle turns 0.36 rad/step; random actions reach the fourth ring state about once in
     8^4 tries, so ε-greedy exploration practically never completes the cycle, while
-    optimism about untried actions walks straight to them.
+    optimism about untried actions walks straight to them.  With ``lucky``, a third start
+    action (``LOCK_LUCKY``) self-loops at +0.6 rad on its first try and −0.2 on every later
+    one: a one-sample lucky pair, as physics' first tries from an exploring posture are.
     """
 
     predicates = LockSupervisor.predicates
