@@ -42,89 +42,20 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from dedsctl.backends.base import Backend, StepResult, judge_step
 from dedsctl.learning.actions import ActionSpace
 from dedsctl.learning.analysis import best_policy
-from dedsctl.learning.empirical import run_mdp
-from dedsctl.learning.exploration import EpsilonSchedule
+from dedsctl.learning.empirical import empirical_mdp, fall_counts
+from dedsctl.learning.exploration import plateau_reached
 from dedsctl.learning.metrics import greedy_rate_on_model
 from dedsctl.learning.model import MEASUREMENTS, TransitionModel
-from dedsctl.learning.planning import ExploreMethod, PlanMethod, Planner, optimism_for
+from dedsctl.learning.planning import Planner, optimism_for, reward_span, weighted_support
+from dedsctl.learning.settings import LearnerConfig
 from dedsctl.learning.tasks import Task
+from dedsctl.learning.value_iteration import confidence_term
 
 StepCallback = Callable[["Learner", dict[str, Any]], None]
-
-
-class LearnerConfig(BaseModel):
-    """Every learning parameter (stored in ``config.json`` so a run can be repeated)."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    steps: int = Field(1500, ge=1, description="total transitions, learning plus evaluation")
-    seed: int = Field(0, ge=0)
-    alpha: float = Field(0.2, gt=0.0, le=1.0, description="learning rate α")
-    alpha_visits: bool = Field(
-        True,
-        description="step size max(α, 1/n(x,a,y)): a triple's first observation sets its value to the target",
-    )
-    gamma: float = Field(0.9, ge=0.0, lt=1.0, description="discount factor γ")
-    q_init: float = Field(0.0, description="value of untried actions")
-    schedule: EpsilonSchedule = Field(default_factory=EpsilonSchedule)
-    supervised: bool = True
-    reset_on_violation: bool = Field(
-        True, description="end the episode and reset the robot after an unsafe state"
-    )
-    explore: ExploreMethod = Field(
-        "ucb", description="what an exploratory step (probability ε) does: egreedy, a random action (the "
-        "paper's); rmax / ucb, the best action on optimistic values planned on the empirical model "
-        "(R-max; MBIE-EB bonus for rarely tried actions)",
-    )
-    plan: PlanMethod = Field(
-        "vi", description="after each step: vi (value iteration on p̂), sweep (prioritized sweeping), "
-        "none (on-line Q-learning only, as in the paper)",
-    )
-    plan_every: int | None = Field(
-        None, ge=1, description="plan every N steps (default 1; given alone: plan=vi)"
-    )
-    sweep_budget: int = Field(100, ge=1, description="state backups per step of prioritized sweeping")
-    rmax_known: int = Field(
-        1, ge=1, description="rmax: a (state, action) pair is known after this many tries"
-    )
-    rmax_reward: float | None = Field(
-        None,
-        description="reward per step an unknown pair is assumed to pay (None: best seen + span seen)",
-    )
-    ucb_c: float = Field(0.5, ge=0.0, description="ucb: bonus c·(reward span)/√n(x,a)")
-    optimism_through_decay: bool = Field(
-        True, description="rmax / ucb: every step of the ε decay is optimistic (then the floor's share); "
-        "False: a step is optimistic with probability ε throughout, greedy otherwise",
-    )
-    gait_rate: float = Field(
-        0.324,
-        description="steps_to_gait: the greedy policy's long-run rate on the model that counts as the gait",
-    )
-    gait_confirm: float = Field(0.30, description="steps_to_gait: the evaluation rate that confirms it")
-    checkpoint_every: int = Field(100, ge=1)
-    window: int = Field(50, ge=1, description="moving-average window of the learning curve (steps)")
-
-    @model_validator(mode="before")
-    @classmethod
-    def _plan_every_alone_means_vi(cls, data: Any) -> Any:
-        # Before --plan existed, --plan-every N alone switched value-iteration planning on.
-        if isinstance(data, dict) and data.get("plan_every") and "plan" not in data:
-            data = {**data, "plan": "vi"}
-        return data
-
-    @model_validator(mode="after")
-    def _optimism_needs_a_planner(self) -> LearnerConfig:
-        if self.explore != "egreedy" and self.plan == "none":
-            raise ValueError(
-                f"explore={self.explore} values actions by planning on the model; use plan=vi or sweep"
-            )
-        return self
-
 
 class Learner:
     """Runs steps on a backend and keeps the model, the RNG and the per-step records."""
@@ -150,7 +81,9 @@ class Learner:
         self.start_state: str | None = None
         self.resets = 0
         self.resumes: list[int] = []
+        self.optimism_ended_at: int | None = None  # optimism_end=plateau: the step all-out optimism ended
         self._terminal_cache: dict[str, bool] = {}
+        self.own_tries: dict[tuple[str, str], int] = {}  # n(x, a) of this run's steps (not transferred)
         self.planner = Planner(config.plan, config.gamma, self._terminal, actions.names, config.sweep_budget)
 
     def _terminal(self, s: str) -> bool:
@@ -181,9 +114,23 @@ class Learner:
         return obs.state
 
     # ------------------------------------------------------------------ policy
+    def exploit_names(self, x: str) -> list[str]:
+        """The actions a greedy step in x chooses among: with ``lcb_c``, the tried ones (if any).
+
+        Why: under a lower confidence bound an untried pair is the worst case, not ``q_init``;
+        a greedy step that took it because every tried pair's bound is below 0 would be an
+        exploratory step in disguise (and a frozen policy would rest on it).
+        """
+        names = list(self.actions.names(x))
+        if self.config.lcb_c:
+            tried = self.model.tried(x)
+            known = [a for a in names if a in tried]
+            return known or names
+        return names
+
     def greedy_action(self, x: str) -> str | None:
         """Deterministic greedy choice (ties: tried before untried, then by name) for reports and freezing."""
-        names = self.actions.names(x)
+        names = self.exploit_names(x)
         if not names:
             return None
         tried = self.model.tried(x)
@@ -218,16 +165,34 @@ class Learner:
         if self.config.explore != "egreedy":
             # optimism all the way down the ε decay, then at the floor's rate (see the module docstring)
             through = self.config.optimism_through_decay
-            if (through and self.step_index < self.config.schedule.decay_steps) or (
+            if (through and self.all_out_optimism()) or (
                 epsilon > 0.0 and self.rng.random() < epsilon
             ):
                 if self.planner.optimism is None:
                     self.plan()
                 return self.planner.optimistic_choice(self.model, x, names, self.rng), True
-            return self.model.greedy(x, names, self.rng), False
+            return self.model.greedy(x, self.exploit_names(x), self.rng), False
         if epsilon > 0.0 and self.rng.random() < epsilon:
             return names[int(self.rng.integers(len(names)))], True
-        return self.model.greedy(x, names, self.rng), False
+        return self.model.greedy(x, self.exploit_names(x), self.rng), False
+
+    def all_out_optimism(self) -> bool:
+        """Is every step optimistic now (rmax / ucb)?  Until the ε decay ends, or the plateau."""
+        return self.step_index < self.config.schedule.decay_steps and self.optimism_ended_at is None
+
+    def _check_plateau(self) -> None:
+        """optimism_end=plateau: end all-out optimism once the greedy rate stopped rising.
+
+        Why: all-out optimism tries each pair about once (hundreds of pairs, every one worth
+        R_max untried), so the model's best cycle rests on single, often lucky, tries until
+        greedy steps re-take it; the records show the greedy rate at its final level long
+        before the decay ends, and waiting for the fixed end only postpones that correction.
+        """
+        cfg = self.config
+        if cfg.optimism_end != "plateau" or cfg.explore == "egreedy" or not self.all_out_optimism():
+            return
+        if plateau_reached(self.records, self.step_index, cfg.optimism_patience):
+            self.optimism_ended_at = self.step_index
 
     # ------------------------------------------------------------------ one step
     def step(self) -> dict[str, Any]:
@@ -237,8 +202,8 @@ class Learner:
         assert self.state is not None
         t = self.step_index
         sched = self.config.schedule
-        eps = sched.epsilon(t)
         evaluating = sched.in_evaluation(t)
+        eps = sched.epsilon(t) if self.optimism_ended_at is None or evaluating else sched.floor
         x = self.state
         a, explored = self.choose(x, eps, evaluating)
         res: StepResult = self.backend.execute(self.actions.composite(a))
@@ -254,6 +219,7 @@ class Learner:
         self.model.update(
             x_obs, a, y, r, next_value, self.config.alpha, self.config.gamma, meas, self.config.alpha_visits
         )
+        self.own_tries[(x_obs, a)] = self.own_tries.get((x_obs, a), 0) + 1
         rec: dict[str, Any] = {
             "step": t,
             "state": x_obs,
@@ -284,6 +250,7 @@ class Learner:
             self.resets += 1
         self.records.append(rec)
         self.step_index += 1
+        self._check_plateau()
         self.state = None if terminal else y
         if terminal:
             self.begin()
@@ -305,17 +272,50 @@ class Learner:
             self.model.assign_q3(planner.exploitation_q3(self.model))
             return
         opt = optimism_for(cfg.explore, self.model, cfg.gamma, cfg.rmax_known, cfg.rmax_reward, cfg.ucb_c)
-        self.planner.update(self.model, changed, opt)
+        self.planner.update(self.model, changed, opt, self.penalty(), self.support())
         self.model.assign_q3(self.planner.exploitation_q3(self.model))
+
+    def penalty(self) -> float:
+        """β of the exploitation's lower confidence bound r̄ − β/√n (``lcb_c`` × the reward span)."""
+        return self.config.lcb_c * reward_span(self.model) if self.config.lcb_c else 0.0
+
+    def support(self) -> dict[tuple[str, str], float] | None:
+        """n(x, a) of the confidence bounds: own tries + ``transfer_weight`` × transferred ones.
+
+        None when every observation counts fully (no transfer, or weight 1).  Why: a count
+        transferred from another task's run was measured in that run's contexts (and is
+        re-priced for another reward); weighting it below one of the run's own tries keeps
+        pessimism from letting the greedy policy rest on it before the run re-took it.
+        """
+        w = self.config.transfer_weight
+        if w == 1.0 or self.model.n_observations == sum(self.own_tries.values()):
+            return None
+        return weighted_support(self.model, self.own_tries, w)
 
     def _best_long_run_policy(self) -> dict[str, str]:
         """The policy with the best long-run average reward on the run's MDP (multichain policy iteration).
 
         Why at the freeze: the planned values are discounted (γ), and the evaluation measures a
         long-run rate; with a model to plan on, the evaluated policy should be the one that model
-        rates best by that measure, not an approximation of it.
+        rates best by that measure, not an approximation of it.  With ``lcb_c`` the rewards are
+        the lower confidence bounds the greedy policy is planned on: a frozen policy must not
+        rest on a pair whose one lucky try is all the model knows of it.
         """
-        mdp = run_mdp(self.model, self.start_state, self.actions.is_safe, self.actions.names, self.records)
+        assert self.start_state is not None
+        beta, support = self.penalty(), self.support()
+
+        def bound(x: str, a: str, y: str) -> float:
+            n = support.get((x, a), 0.0) if support is not None else self.model.count(x, a)
+            return self.model.mean_reward(x, a, y) + confidence_term(0.0, beta, n)
+
+        # Shifted so that every bound is above the 0 the MDP gives a state where nothing was tried
+        # (its rules, docs/verify.md): the long-run ranking of the other policies is unchanged.
+        shift = 1.0 - min((bound(x, a, y) for x, a, y, _ in self.model.triples()), default=0.0)
+        mdp = empirical_mdp(
+            self.model, self.start_state, is_unsafe=self._terminal, allowed=self.actions.names,
+            reward=(lambda x, a, y: bound(x, a, y) + shift) if beta else None,
+            falls=fall_counts(self.records),
+        )
         return {s: a for s, a in best_policy(mdp).policy.items() if self.model.count(s, a)}
 
     def greedy_rate(self, records: list[dict[str, Any]] | None = None) -> float | None:
@@ -359,6 +359,7 @@ class Learner:
             "start_state": self.start_state,
             "resets": self.resets,
             "resumes": self.resumes,
+            "optimism_ended_at": self.optimism_ended_at,
         }
 
     def load_state_dict(self, data: Mapping[str, Any]) -> None:
@@ -367,8 +368,13 @@ class Learner:
         self.rng = np.random.default_rng()
         self.rng.bit_generator.state = data["rng"]
         self.records = list(data["records"])
+        self.own_tries = {}
+        for r in self.records:
+            key = (str(r["state"]), str(r["action"]))
+            self.own_tries[key] = self.own_tries.get(key, 0) + 1
         self.frozen_policy = dict(data["frozen_policy"]) if data.get("frozen_policy") is not None else None
         self.start_state = data.get("start_state")
         self.resets = int(data.get("resets", 0))
         self.resumes = list(data.get("resumes", []))
+        self.optimism_ended_at = data.get("optimism_ended_at")
         self.state = None  # the robot must be reset: physics state is not checkpointed
