@@ -123,7 +123,9 @@ def fake_train(session: Any, stage: Any, settings: Any, seed: int, on_episode: A
         records.append(rec)
         if on_episode is not None:
             on_episode(rec)
-    return SimpleNamespace(q={}, greedy=policy, episodes=records, program_outcomes={})
+    finals = [("1" if r.success else "-") for r in records]
+    return SimpleNamespace(q={}, greedy=policy, episodes=records, program_outcomes={},
+                           goal_outcomes={v: finals.count(v) for v in "-01"})
 
 
 def install_stand_in(monkeypatch: Any) -> Any:
@@ -134,6 +136,6 @@ def install_stand_in(monkeypatch: Any) -> Any:
 
     monkeypatch.setattr(stage, "open_session", lambda *a: FakeSession())
     monkeypatch.setattr(stage, "train", fake_train)
-    monkeypatch.setattr(stage, "write_program", lambda path, stage, result: path.write_text(
+    monkeypatch.setattr(stage, "write_program", lambda path, stage, result, posture=None: path.write_text(
         json.dumps({"policy": result.greedy})))
     return stage

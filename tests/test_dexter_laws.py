@@ -128,3 +128,44 @@ def test_without_a_cue_track_keeps_the_head_so_saccade_subject_to_track_is_track
         assert np.allclose(session.world.snapshot().q[:2], ref, atol=session.body.law_settings.saccade_tol)
     finally:
         session.close()
+
+
+def test_stage1_presentations_are_mostly_seen_at_once_and_the_rest_after_a_saccade():
+    """The stage-1 experimenter waves the cue at the top edge of the home view (``stage1.direction``):
+    most presentations are seen from the home posture at once -- Fig. 3's "a_saccade is chosen only
+    when no stimuli is immediately present" -- none is hidden by an arm, and the rest are found by a
+    saccade drawn from a posterior peaked at the presentation direction (what stage 1 learns)."""
+    session = DexterSession(SETTINGS, 1, PROGRAMS)
+    try:
+        stage1 = SETTINGS.raw["experimenter"]["stage1"]
+        direction = np.asarray(stage1["direction"], dtype=float)
+        assert np.allclose(SETTINGS.head.clip(direction), direction)  # inside the head's range
+        body = session.body
+        peak = int(np.argmin(np.linalg.norm(body.saccade_postures - direction, axis=1)))
+        seen_at_once, unseen, waved = 0, [], 0
+        for seed in range(400):
+            if waved == 20:
+                break
+            preview = session.preview(seed)
+            if preview is not None and not preview.achievable:
+                continue
+            p = session.reset(seed)
+            if p.mode != "waved":
+                continue
+            waved += 1
+            session.world.step(int(0.3 / session.world.time_step))  # the detector integrates the waving
+            snap = session.world.snapshot()
+            seen = bool(snap.blobs.get("motion"))
+            if snap.stereo.in_view(p.point, margin=20.0):  # wholly on both images: detected, not occluded
+                assert seen
+            seen_at_once += seen
+            if not seen:
+                unseen.append(seed)
+        assert 0.5 <= seen_at_once / 20 <= 0.9
+        body.saccade_weights = np.eye(len(body.saccade_postures))[peak]  # the learned peak
+        for seed in unseen[:3]:
+            session.reset(seed)
+            session.execute("saccade(head)->head")
+            assert session.world.snapshot().blobs.get("motion")
+    finally:
+        session.close()

@@ -102,6 +102,12 @@ def hostile(tmp_path, data=None, text=None) -> str:
         (lambda d: d.update(features={"motion": 3}), "features"),
         (lambda d: d.update(spec=7), "spec must be"),
         (lambda d: d.update(format="other"), "format must be"),
+        (lambda d: d.update(posture={"postures": [[0.0, 0.3]], "weights": [0.5]}), "sum to 0.5"),
+        (lambda d: d.update(posture={"postures": [[0.0, 0.3]], "weights": [0.5, 0.5]}), "weight per cell"),
+        (lambda d: d.update(posture={"postures": [[0.0]], "weights": [1.0]}), "one weight per cell"),
+        (lambda d: d.update(posture={"postures": [[0.0, 0.3], [0.2, 0.3]], "weights": [1.5, -0.5]}),
+         "one weight per cell"),
+        (lambda d: d.update(posture={"weights": [1.0]}), "posture must be"),
     ],
 )
 def test_hostile_content(tmp_path, stage1, edit, message):
@@ -216,3 +222,16 @@ def test_a_learned_program_stops_when_an_action_leaves_its_state_unchanged(tmp_p
     looping = Scripted(replace(prog, stop_unchanged=False))
     assert looping.run_program("SaccadeTrack")["actions"] == prog.cap == 20
     assert not load_programs(PROGRAMS)["SaccadeTrack"].stop_unchanged  # the paper's loop stays a loop
+
+
+def test_a_learned_saccade_track_carries_its_posture_model(tmp_path, stage1):
+    """Stage 1's Pr(θ_head | u = u₀) goes into program.json and comes back as the Program's model; a program
+    without one (stages 2 and 3, the reference programs) carries none."""
+    from dedsctl.backends.programs import PostureModel
+
+    model = PostureModel(((0.0, 0.3), (0.2, 0.3)), (0.75, 0.25))
+    path = write_program(tmp_path / "program.json", stage1, result({"XX": TRACK}), posture=model)
+    assert read_program(path).posture == model
+    assert json.loads(path.read_text())["posture"]["weights"] == [0.75, 0.25]
+    assert read_program(write_program(tmp_path / "p2.json", stage1, result({"XX": TRACK}))).posture is None
+    assert all(p.posture is None for p in load_programs(PROGRAMS).values())

@@ -49,6 +49,16 @@ class Rule:
 
 
 @dataclass(frozen=True)
+class PostureModel:
+    """An empirical model a learned program's saccade depends on: Pr(θ_head | u = u₀) as weights over a
+    grid of head postures (stage 1's posterior, Fig. 4b).  A program that carries one takes it along
+    into later stages, where its saccade draws from it instead of a uniform guess."""
+
+    postures: tuple[tuple[float, float], ...]  # cell centres (pan, tilt), rad
+    weights: tuple[float, ...]  # one per cell, summing to 1
+
+
+@dataclass(frozen=True)
 class Program:
     """A hand-written (or learned) policy: first matching rule wins."""
 
@@ -61,6 +71,7 @@ class Program:
     features: dict[str, str] = field(default_factory=dict)  # feature rebinding when run inside another stage
     spec: str | None = None  # the spec file it was written for (relative to programs.yaml)
     stop_unchanged: bool = False  # learned: an action that left its state as it was ends it (Φ̇ = 0)
+    posture: PostureModel | None = None  # learned: the saccade's empirical model it was learned with
 
     def choose(self, state: Mapping[str, str]) -> str | None:
         for rule in self.rules:

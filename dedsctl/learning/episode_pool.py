@@ -56,7 +56,7 @@ class SessionRecipe:
 
 
 def can_fork() -> bool:
-    return hasattr(os, "fork") and "fork" in multiprocessing.get_all_start_methods()
+    return "fork" in multiprocessing.get_all_start_methods()  # offered only where os.fork exists
 
 
 class ForkedEpisodes:

@@ -54,6 +54,9 @@ from dedsctl.learning.mmi import (
 EXPLORATION_STREAM = 2**31 - 1
 #: ``replay``: after each episode its transitions are updated once more, last first (``backward``), or not
 REPLAYS = ("backward", "none")
+#: ``posture``: a later stage's saccade draws from the posture model its learned programs carry
+#: (``carried``: stage 1's Pr(θ_head | u = u₀), dedsctl/learning/posture.py) or from the uniform grid
+POSTURES = ("carried", "uniform")
 
 
 @dataclass(frozen=True)
@@ -68,6 +71,7 @@ class EpisodicSettings:
     catalog_scope: str = "episode"  # episode | lifetime (dedsctl.learning.mmi)
     pay_programs: bool = False  # True: a chosen program's outcome is a new entry paid to this level
     replay: str = "backward"  # backward | none: the episode's own updates replayed once, last first
+    posture: str = "carried"  # carried | uniform: the saccade model of a stage after stage 1
 
     def __post_init__(self) -> None:
         for name in ("alpha", "gamma", "epsilon"):
@@ -85,6 +89,8 @@ class EpisodicSettings:
                 raise UserError(f"{name} must be a positive integer, not {v!r}")
         if self.replay not in REPLAYS:
             raise UserError(f"replay is one of {', '.join(REPLAYS)}, not {self.replay!r}")
+        if self.posture not in POSTURES:
+            raise UserError(f"posture is one of {', '.join(POSTURES)}, not {self.posture!r}")
         if self.catalog_scope not in CATALOG_SCOPES:
             raise UserError(
                 f"catalog_scope is one of {', '.join(CATALOG_SCOPES)}, not {self.catalog_scope!r}"

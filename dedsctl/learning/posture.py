@@ -6,17 +6,24 @@ draws its reference posture from it, learns where the experimenter presents thin
 the body's (``law_settings.saccade_grid`` cells over the head's joint range); an observation adds
 one count to the nearest cell; the uniform prior carries ``prior_mass`` counts in all.  Entropy in
 bits; the peak is the most probable cell's centre.
+
+A learned program keeps the model: stage 1 writes it into SACCADETRACK's program.json
+(:func:`posture_model`), and a later stage that uses the program draws its saccades from it
+(:func:`carried_posture`; ``posture: carried``, the default, or ``uniform``).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from dedsctl.backends.programs import PostureModel, Program
+from dedsctl.errors import UserError
 
 Array = NDArray[np.float64]
 
@@ -75,3 +82,30 @@ class PostureDistribution:
             "entropy_bits_after": round(self.entropy_bits(), 4),
             "weights": [round(float(v), 6) for v in self.weights],
         }
+
+
+def posture_model(dist: PostureDistribution) -> PostureModel:
+    """The distribution as the model a learned program carries (program.json ``posture``)."""
+    return PostureModel(tuple((float(p), float(t)) for p, t in dist.postures),
+                        tuple(float(w) for w in dist.weights))
+
+
+def carried_posture(programs: Mapping[str, Program], postures: Array) -> tuple[str, Array] | None:
+    """The saccade model the session's learned programs carry, on the body's grid ``postures``: the
+    program's name and the weights (None: no program carries one, so the saccade stays uniform).
+
+    Stage 1 learns Pr(θ_head | u = u₀) beside SACCADETRACK; the robot keeps that model when the program
+    becomes an action of a later stage, as it keeps the policy ("reapply SACCADETRACK … without
+    re-learning"), rather than guessing uniformly again.  Two programs carrying different models, or a
+    model on another grid than this body's, is a UserError (the run could not say which one it used)."""
+    found: dict[str, PostureModel] = {p.name: p.posture for p in programs.values() if p.posture is not None}
+    if not found:
+        return None
+    name, model = sorted(found.items())[0]
+    if any(m != model for m in found.values()):
+        raise UserError(f"programs {', '.join(sorted(found))} carry different saccade posture models")
+    grid = np.asarray(model.postures, dtype=float)
+    if grid.shape != np.shape(postures) or not np.allclose(grid, postures, atol=1e-9):
+        raise UserError(f"program {name}: its saccade posture grid ({len(grid)} cells) is not this robot's "
+                        f"saccade grid ({len(postures)} cells)")
+    return name, np.asarray(model.weights, dtype=float)

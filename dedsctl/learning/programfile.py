@@ -18,11 +18,12 @@ every problem one positioned line (hostile files: wrong types, unknown actions o
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 from typing import Any
 
-from dedsctl.backends.programs import PredicateBinding, Program, Rule, parse_action
+from dedsctl.backends.programs import PostureModel, PredicateBinding, Program, Rule, parse_action
 from dedsctl.errors import Position, UserError
 from dedsctl.fileio import atomic_write_text, read_text
 from dedsctl.synthesis.controllers import normalize_action_name
@@ -45,6 +46,10 @@ KEYS = {
     "features",
     "outcome",
 }
+#: keys a program.json may hold: ``posture``, the saccade's empirical model Pr(θ_head | u = u₀) the
+#: program was learned with ({"postures": [[pan, tilt], ...], "weights": [...]}; stage 1 writes it)
+OPTIONAL = {"posture"}
+MAX_CELLS = 10_000
 
 
 def program_data(
@@ -54,6 +59,7 @@ def program_data(
     spec: str | None = None,
     features: dict[str, str] | None = None,
     cap: int | None = None,
+    posture: PostureModel | None = None,
 ) -> dict[str, Any]:
     """The program.json content of a trained stage (a LearningStage and its TrainingResult)."""
     state = []
@@ -66,6 +72,8 @@ def program_data(
             entry["input"] = list(b.inputs)
         state.append(entry)
     outcome = {v: int(result.goal_outcomes.get(v, 0)) for v in "-01"}
+    extra = {} if posture is None else {"posture": {"postures": [list(p) for p in posture.postures],
+                                                    "weights": list(posture.weights)}}
     return {
         "format": FORMAT,
         "version": VERSION,
@@ -78,6 +86,7 @@ def program_data(
         "cap": int(cap if cap is not None else stage.cap),
         "features": dict(stage.features if features is None else features),
         "outcome": outcome,
+        **extra,
     }
 
 
@@ -88,6 +97,7 @@ def write_program(
     name: str | None = None,
     features: dict[str, str] | None = None,
     cap: int | None = None,
+    posture: PostureModel | None = None,
 ) -> Path:
     """Write ``path`` (program.json) atomically; the spec is recorded relative to its directory."""
     path = Path(path)
@@ -96,7 +106,7 @@ def write_program(
         rel = str(Path(_relpath(spec, path.resolve().parent)))
     except ValueError:
         rel = str(spec)
-    data = program_data(stage, result, name, rel, features, cap)
+    data = program_data(stage, result, name, rel, features, cap, posture)
     atomic_write_text(path, json.dumps(data, indent=2, ensure_ascii=False) + "\n")
     return path
 
@@ -148,9 +158,9 @@ def read_program(path: str | Path) -> Program:
     if not isinstance(data, dict):
         raise ck.fail("a program.json is a JSON object")
     missing = sorted(KEYS - set(data))
-    unknown = sorted(set(data) - KEYS)
+    unknown = sorted(set(data) - KEYS - OPTIONAL)
     if unknown:
-        raise ck.fail(f"unknown key '{unknown[0]}' (keys: {', '.join(sorted(KEYS))})", unknown[0])
+        raise ck.fail(f"unknown key '{unknown[0]}' (keys: {', '.join(sorted(KEYS | OPTIONAL))})", unknown[0])
     if missing:
         raise ck.fail(f"missing key '{missing[0]}'")
     if data["format"] != FORMAT:
@@ -232,6 +242,7 @@ def read_program(path: str | Path) -> Program:
     if not isinstance(spec, str) or not spec or "\0" in spec:
         raise ck.fail("spec must be the path of the spec it was learned on", "spec")
     spec_path = (Path(file).resolve().parent / spec).resolve()
+    posture = _check_posture(ck, data["posture"]) if "posture" in data else None
     return Program(
         name=name,
         goal=goal,
@@ -242,7 +253,32 @@ def read_program(path: str | Path) -> Program:
         features=dict(features),
         spec=str(spec_path),
         stop_unchanged=True,
+        posture=posture,
     )
+
+
+def _check_posture(ck: _Checker, value: Any) -> PostureModel:
+    """``posture``: as many (pan, tilt) cells as finite non-negative weights, summing to 1."""
+    what = 'posture must be {"postures": [[pan, tilt], ...], "weights": [w, ...]}: one weight per cell'
+    if not isinstance(value, dict) or set(value) != {"postures", "weights"}:
+        raise ck.fail(what, "posture")
+    cells, weights = value["postures"], value["weights"]
+
+    def number(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    if (
+        not isinstance(cells, list)
+        or not isinstance(weights, list)
+        or not 1 <= len(cells) <= MAX_CELLS
+        or len(cells) != len(weights)
+        or not all(isinstance(c, list) and len(c) == 2 and all(number(x) for x in c) for c in cells)
+        or not all(number(w) and w >= 0 for w in weights)
+    ):
+        raise ck.fail(what, "posture")
+    if abs(sum(weights) - 1.0) > 1e-6:
+        raise ck.fail(f"posture: the weights sum to {sum(weights):.6g}, not 1", "weights")
+    return PostureModel(tuple((float(c[0]), float(c[1])) for c in cells), tuple(float(w) for w in weights))
 
 
 def _parse_json(text: str, file: str) -> Any:

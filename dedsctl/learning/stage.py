@@ -16,7 +16,9 @@ lock, ``--force`` replaces only a marked run, atomic writes) holds:
 
 Stage 1's posture distribution is learned *during* training: after every episode in which track
 converged (the goal p_track read 1) the head posture is counted and the saccade draws from the
-updated distribution from the next episode on (the paper's Fig. 4b "after 25 training episodes").
+updated distribution from the next episode on (the paper's Fig. 4b "after 25 training episodes"),
+and program.json carries it; a later stage using that program draws its saccades from it
+(``posture: carried``; metrics ``saccade_model``).
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from dedsctl.errors import UserError
 from dedsctl.fileio import atomic_write_bytes
 from dedsctl.learning import rundir
 from dedsctl.learning.episode_eval import EvalSettings, start_evaluation
-from dedsctl.learning.posture import PostureDistribution
+from dedsctl.learning.posture import PostureDistribution, carried_posture, posture_model
 
 EPISODES = "episodes.jsonl"
 PROGRAM = "program.json"
@@ -194,6 +196,15 @@ def mmi_rewards(episodes: list[Any]) -> dict[str, Any]:
             "paid_events_by_value": dict(sorted(events.items()))}
 
 
+def robot_record(robot_yaml: Path) -> dict[str, Any]:
+    """The robot description the run used (paths and hashes) and its own settings as read -- the
+    experimenter's presentation direction among them -- so a run's config says what world it learned in."""
+    from dedsctl.backends.robots import load_robot
+
+    desc = load_robot(str(robot_yaml))
+    return {"robot_description": desc.fingerprint(), "robot_settings": desc.file.settings}
+
+
 def _record(e: Any) -> dict[str, Any]:
     return dataclasses.asdict(e) if dataclasses.is_dataclass(e) else dict(e)
 
@@ -216,6 +227,7 @@ def run_stage(cfg: StageConfig, progress: Callable[[str], None] = lambda s: None
             "programs": {n: {"path": p, "sha256": _sha(p)} for n, p in prep.learned.items()},
             "programs_yaml": str(prep.programs_path), "figures": cfg.figures,
             "options": dataclasses.asdict(cfg), "versions": rundir.versions(),
+            **robot_record(prep.robot_yaml),
         }
         rundir.atomic_write_json(out / rundir.CONFIG, config)
         session = open_session(prep.robot_yaml, prep.stage.number, prep.programs)
@@ -238,11 +250,17 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     names = [b.name for b in stage.program.state]
     posture = None
     direction = None
+    carried = None  # (program, weights): the saccade model a used learned program brought along
     if stage.number == 1:
         posture = PostureDistribution(session.body.saccade_postures)
         session.body.saccade_weights = posture.weights
         raw = session.settings.raw or {}
         direction = ((raw.get("experimenter") or {}).get("stage1") or {}).get("direction")
+    elif settings.posture == "carried":
+        carried = carried_posture(prep.programs, session.body.saccade_postures)
+        if carried is not None:
+            session.body.saccade_weights = carried[1]
+    fixed_weights = None if carried is None else tuple(float(w) for w in carried[1])
     before_bits = posture.entropy_bits() if posture is not None else 0.0
     lines: list[bytes] = []
 
@@ -264,7 +282,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
         return not prep.supervisor.is_admissible(code)
 
     early, planned = _start_fixed_evaluation(cfg, prep, settings, session, eval_settings, is_unsafe,
-                                             posture is None)
+                                             posture is None, fixed_weights)
     if early is not None:
         progress("reference and random evaluation episodes started beside training")
     t_train, cpu0 = time.perf_counter(), os.times()
@@ -278,12 +296,11 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     cpu1 = os.times()
     episodes = list(result.episodes)
     steps = [s for e in episodes for s in e.steps]
-    write_program(out / PROGRAM, prep.learning, result)
+    write_program(out / PROGRAM, prep.learning, result, None if posture is None else posture_model(posture))
     progress(f"evaluating over {cfg.eval_episodes} achievable episodes (greedy, reference, random)")
     t_eval = time.perf_counter()
-    weights = posture.weights if posture is not None else None
-    opener = SessionRecipe(prep.robot_yaml, stage.number, prep.programs,
-                           None if weights is None else tuple(float(w) for w in weights))
+    weights = tuple(float(w) for w in posture.weights) if posture is not None else fixed_weights
+    opener = SessionRecipe(prep.robot_yaml, stage.number, prep.programs, weights)
     exclude = [e.seed for e in episodes]
     if early is not None and set(exclude) != set(planned):  # training played other seeds: start again
         early.cancel()
@@ -312,7 +329,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
         "policy_chain": chain_of(result.greedy, [s for e in episodes if e.achievable for s in e.steps],
                                  start, goal_index),  # the path where the goal can be reached
         "program_outcomes": result.program_outcomes,
-        "goal_outcomes": getattr(result, "goal_outcomes", None),
+        "goal_outcomes": result.goal_outcomes,
         "predicates": names,
         "programs_used": prep.learned,
         "train_seconds": round(train_seconds, 1),
@@ -324,6 +341,8 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     }
     if posture is not None:
         metrics["posture"] = {**posture.summary(direction, before_bits), "learned_during_training": True}
+    else:  # which model this stage's saccades drew from (docs/dexter.md, "posture")
+        metrics["saccade_model"] = "uniform" if carried is None else f"carried by {carried[0]}"
     progress("figures")
     metrics["warnings"] = figs.write_all(out, metrics, episodes, steps, session, stage, result.greedy,
                                          cfg.seed, render=cfg.figures and gif is None)
@@ -334,7 +353,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
 
 def _start_fixed_evaluation(cfg: StageConfig, prep: Prepared, settings: Any, session: Any,
                             eval_settings: EvalSettings, is_unsafe: Callable[[str], bool],
-                            independent: bool) -> tuple[Any, list[int]]:
+                            independent: bool, weights: tuple[float, ...] | None) -> tuple[Any, list[int]]:
     """Where the evaluation's session does not depend on training (``independent``: no posture is
     learned; the programs used are fixed) and workers are asked for, start the reference and random
     episodes now, on the training seeds training will draw: they then run beside training."""
@@ -344,7 +363,7 @@ def _start_fixed_evaluation(cfg: StageConfig, prep: Prepared, settings: Any, ses
     if not independent or cfg.eval_jobs <= 1:
         return None, []
     planned = [episode_seed(cfg.seed, ep) for ep in range(settings.episodes)]
-    opener = SessionRecipe(prep.robot_yaml, prep.stage.number, prep.programs)
+    opener = SessionRecipe(prep.robot_yaml, prep.stage.number, prep.programs, weights)
     early = start_evaluation(session, prep.stage, prep.supervisor, cfg.seed, eval_settings, planned,
                              is_unsafe, opener)
     if not early.start_fixed():
@@ -372,10 +391,10 @@ def start_gif(out: Path, opener: Any, session: Any, stage: Any, greedy: Mapping[
     return BackgroundGif(out, opener, stage, greedy, seeds[0], chooser)
 
 
-def write_program(path: Path, stage: Any, result: Any) -> None:
+def write_program(path: Path, stage: Any, result: Any, posture: Any = None) -> None:
     from dedsctl.learning.programfile import write_program as write
 
-    write(path, stage, result)
+    write(path, stage, result, posture=posture)
 
 
 def _cpu(a: os.times_result, b: os.times_result, children: bool = False) -> float:

@@ -48,16 +48,15 @@ def entity_geometry(world: DexterWorld) -> dict[str, Entity]:
 def window_entity(world: DexterWorld) -> Entity:
     """The window: a disc of the same area as its face, facing the robot.  Its model has a fixed base, so
     it is measured once per world (an AABB query per tick bought nothing)."""
-    cached = getattr(world, "_window_entity", None)
-    if cached is not None:
-        return cached
+    if world.window_disc is not None:
+        return world.window_disc
     wid = world.ids["window"]
     lo, hi = pb.getAABB(wid, -1, physicsClientId=world.client)
     centre = 0.5 * (np.asarray(lo) + np.asarray(hi))
     ext = np.asarray(hi) - np.asarray(lo)
     w_radius = math.sqrt(ext[1] * ext[2] / math.pi)  # the disc of the same area
     entity = Entity(centre - np.array([ext[0] / 2, 0.0, 0.0]), w_radius, np.array([-1.0, 0, 0]), wid, -1)
-    world._window_entity = entity
+    world.window_disc = entity
     return entity
 
 

@@ -69,7 +69,7 @@ class DexterWorld(Scene):
         self._trail: deque[tuple[float, tuple[float, float, float]]] = deque()  # the ball's recent positions
         self._motion: tuple[float, float] | None = None  # (time, ball_motion()) of the last evaluation
         self._stereo: tuple[tuple[float, float], StereoCamera] | None = None  # the last head posture's pair
-        self._window_entity: Entity | None = None  # the fixed window, measured once (sensors.py)
+        self.window_disc: Entity | None = None  # the fixed window, measured once (sensors.window_entity)
         self._motors: list[tuple[int, list[int], list[int], list[float], list[float]]] | None = None
         self._build()
 
