@@ -72,7 +72,7 @@ settings:
     park: [-1.5, 0.0, 0.03]     # where an object not presented waits: on the floor behind the robot, unseen
     stage1:
       present: 0.3              # P(a motion cue is presented in an episode) -- "roughly 30 % of the time"
-      direction: [0.0, 0.3]     # pan, tilt (rad): ahead over the table, at the top edge of the home view (70 % seen at once)
+      direction: [0.2, 0.3]     # pan, tilt (rad): the side it hands from, raised to the top edge of the home view
       spread: 0.08              # rad, uniform jitter of the direction
       distance: [0.7, 0.9]      # m from the cameras, uniform
       amplitude: 0.03           # m, lateral waving of the held object
