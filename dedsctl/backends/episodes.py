@@ -54,7 +54,7 @@ def find_stage(programs: dict[str, Program], programs_path: Path, spec_path: Pat
 def check_spec(stage: Stage, spec: Any, where: str) -> None:
     """The loaded spec's predicates are the stage program's, in the same order, on the same laws."""
     got = [
-        (n, getattr(p, "law", None), tuple(getattr(p, "input", None) or ()), getattr(p, "program", None))
+        (n, p.law, tuple(p.input or ()), p.program)
         for n, p in spec.predicates.items()
     ]
     want = [(b.name, b.law, b.inputs, b.program) for b in stage.program.state]

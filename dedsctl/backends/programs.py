@@ -35,7 +35,7 @@ def predicate_bindings(spec: Any) -> tuple[PredicateBinding, ...]:
     """From a loaded spec (``spec.predicates``: name -> object with ``law``, ``input``, ``program``)."""
     out = []
     for name, p in spec.predicates.items():
-        out.append(PredicateBinding(str(name), p.law, tuple(p.input or ()), getattr(p, "program", None)))
+        out.append(PredicateBinding(str(name), p.law, tuple(p.input or ()), p.program))
     return tuple(out)
 
 

@@ -241,7 +241,7 @@ def play_task(session: Any, ctx: EvalContext, policy: str, k: int, seed: int) ->
     measured = tuple(float(v) for v in (*getattr(snap, "q", ()), *getattr(snap, "ball_pos", ())))
     return EpisodeResult(
         policy, k, success, out.actions, out.safety_violations, out.distractor_reaches,
-        getattr(chooser, "fallbacks", 0), tuple(trace), final,
+        chooser.fallbacks if isinstance(chooser, GreedyChooser) else 0, tuple(trace), final,
         not success and out.actions < ctx.cap, time.perf_counter() - t0, measured,
     )
 

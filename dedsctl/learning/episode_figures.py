@@ -36,11 +36,11 @@ def write_all(out: Path, metrics: Mapping[str, Any], episodes: Sequence[Any], st
               session: Any, stage: Any, greedy: Mapping[str, str], seed: int, render: bool) -> list[str]:
     """Every figure of a stage run; returns the warnings of those that could not be made."""
     warnings = []
-    programs = set(getattr(session, "programs", {}) or {})
+    programs = set(session.programs)
     w = policy_graph(out / "policy.svg", out / "policy.dot", greedy, steps, programs,
                      f"{metrics['program']} (stage {metrics['stage']}): "
                      f"({', '.join(metrics['predicates'])})", "X" * len(metrics["predicates"]),
-                     metrics["predicates"].index(getattr(stage.program, "goal", metrics["predicates"][-1])))
+                     metrics["predicates"].index(stage.program.goal))
     if w:
         warnings.append(w)
     episode_curve(out / "episodes.png", episodes, f"{metrics['program']}: training episodes")

@@ -171,7 +171,7 @@ def merged_feedback(spec: Any, programs: Mapping[str, Any], base: Path) -> dict[
                 raise UserError(f"{where}: '{name}' is {kind} here but {out[name]} in another stage's spec")
         for pname in spec.programs:
             prog = programs.get(pname)
-            if prog is None or not getattr(prog, "spec", None):
+            if prog is None or not prog.spec:
                 continue
             path = (base / prog.spec).resolve()
             if path not in seen:
@@ -355,7 +355,7 @@ def train(
         record = EpisodeRecord(
             ep,
             ep_seed,
-            bool(getattr(presentation, "achievable", True)),
+            bool(presentation.achievable),
             len(steps),
             total,
             rewarded,

@@ -202,7 +202,7 @@ def gait_gif(run: Path, learner: Any, n_actions: int) -> str | None:
 
 
 def check_predicates(backend: Any, sup: Any) -> None:
-    if tuple(getattr(backend, "predicates", sup.predicates)) != tuple(sup.predicates):
+    if tuple(backend.predicates) != tuple(sup.predicates):
         raise UserError(
             f"the backend observes predicates {', '.join(backend.predicates)}, "
             f"the spec has {', '.join(sup.predicates)}"
