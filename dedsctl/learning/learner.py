@@ -310,10 +310,16 @@ class Learner:
 
         # Shifted so that every bound is above the 0 the MDP gives a state where nothing was tried
         # (its rules, docs/verify.md): the long-run ranking of the other policies is unchanged.
-        shift = 1.0 - min((bound(x, a, y) for x, a, y, _ in self.model.triples()), default=0.0)
+        # Without a bound (beta 0, the default) the MDP keeps the mean rewards: nothing to shift.
+        reward = None
+        if beta:
+            shift = 1.0 - min((bound(x, a, y) for x, a, y, _ in self.model.triples()), default=0.0)
+
+            def reward(x: str, a: str, y: str) -> float:
+                return bound(x, a, y) + shift
         mdp = empirical_mdp(
             self.model, self.start_state, is_unsafe=self._terminal, allowed=self.actions.names,
-            reward=(lambda x, a, y: bound(x, a, y) + shift) if beta else None,
+            reward=reward,
             falls=fall_counts(self.records),
         )
         return {s: a for s, a in best_policy(mdp).policy.items() if self.model.count(s, a)}
