@@ -27,7 +27,8 @@ class FakeWorld:
         self.q = np.zeros(11)
 
     def snapshot(self) -> Any:
-        return SimpleNamespace(q=self.q.copy(), blobs={})
+        q = self.q.copy()
+        return SimpleNamespace(q=q, blobs={}, fingerprint=lambda: tuple(float(v) for v in q))
 
 
 class FakeBody:

@@ -290,3 +290,75 @@ def test_a_next_state_outside_the_supervisor_is_a_counted_violation_that_ends_th
         if bad:  # b first: X-, where nothing is enabled: the episode ends there, unrewarded
             assert ep.steps[-1]["next"] == "X-" and not ep.rewarded
     assert 0 < sum(e.safety_violations for e in res.episodes) < 25
+
+
+def model_fixpoint(episodes, gamma, stage):
+    """The test's own Dyna fixpoint: counts from the recorded steps, then the Bellman update swept by plain
+    dict loops until nothing moves (no numpy, no TransitionModel)."""
+    counts: dict[tuple[str, str], dict[tuple[str, bool], list[float]]] = {}
+    for ep in episodes:
+        n = len(ep.steps)
+        for k, st_ in enumerate(ep.steps):
+            end = k == n - 1 and (ep.rewarded or ep.success)
+            row = counts.setdefault((st_["state"], st_["action"]), {})
+            cell = row.setdefault((st_["next"], end), [0, 0.0])
+            cell[0] += 1
+            cell[1] += st_["reward"]
+    q = {pair: 0.0 for pair in counts}
+
+    def v(s):
+        enabled = [c.name for c in stage.supervisor.enabled(s) if c.name in stage.actions]
+        return max((q[(s, a)] for a in enabled if (s, a) in q), default=0.0)
+
+    for _ in range(10_000):
+        new = {}
+        for pair, outcomes in counts.items():
+            total = sum(c for c, _ in outcomes.values())
+            new[pair] = sum(c / total * (rs / c + (0.0 if end else gamma * v(y)))
+                            for (y, end), (c, rs) in outcomes.items())
+        moved = max(abs(new[p] - q[p]) for p in q)
+        q = new
+        if moved < 1e-13:
+            break
+    return q
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_model_replay_is_the_fixpoint_of_the_update_on_the_counts(seed):
+    stage = toy_stage()
+    res = train(ChainWorld(), stage, EpisodicSettings(episodes=25, replay="model"), seed=seed)
+    want = model_fixpoint(res.episodes, 0.8, stage)
+    for (s, a), v in want.items():
+        assert res.q[s][a] == pytest.approx(v, abs=1e-9)
+
+
+def model_run(seed):
+    """One model-replay run of the toy without the trap, checked; returns the (state, action) pairs tried.
+
+    Without the trap (b, a, b is paid too) on-line Q needs hundreds of episodes to prefer a, b; on the
+    model, any pair tried once has its exact value, so 25 episodes rank every tried action rightly: the
+    deterministic toy's values are γ^k for a reward k + 1 actions away.  b at X- leaves the state unchanged:
+    it is worth γ V(X-), below a there, however often it was chosen first."""
+    res = train(ChainWorld(), toy_stage(), EpisodicSettings(episodes=25, replay="model"), seed=seed)
+    want = {("XX", A): 0.8, ("XX", B): 0.64, ("1X", B): 1.0, ("X-", A): 0.8, ("X-", B): 0.64, ("1-", B): 1.0}
+    tried = {(s["state"], s["action"]) for e in res.episodes for s in e.steps}
+    for pair, v in want.items():
+        if pair in tried:
+            assert res.q[pair[0]][pair[1]] == pytest.approx(v)
+    if ("XX", A) in tried:
+        assert res.greedy["XX"] == A
+    if ("X-", A) in tried:
+        assert res.greedy["X-"] == A
+    assert all(e.success for e in res.episodes)
+    return tried
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_model_replay_tells_the_shorter_chain_and_never_trusts_a_self_loop(seed):
+    model_run(seed)
+
+
+def test_model_replay_ranks_the_start_in_most_seeds():
+    """Over ten seeds a at XX is tried (and then greedy) in at least eight: ε = 0.2 can miss it only if b
+    came first and no exploration draw at XX picked a in 24 episodes (0.9^24 ≈ 8 %)."""
+    assert sum(("XX", A) in model_run(s) for s in range(10)) >= 8

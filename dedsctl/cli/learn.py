@@ -30,6 +30,7 @@ from dedsctl.cli.options import (
     learner_options,
     learner_settings,
     no_supervisor_option,
+    replay_option,
     robot_options,
     run_options,
     seed_option,
@@ -134,6 +135,7 @@ def _report(out: Path, summary: dict[str, Any], as_json: bool) -> None:
               help="episodic robots: a learned program (run directory or program.json) used as an action")
 @click.option("--eval-episodes", type=click.IntRange(min=1), default=50, show_default=True,
               help="episodic robots: achievable evaluation episodes per policy")
+@replay_option
 def learn(**opts: Any) -> None:
     """Learn a task (default turn-ccw) on-line inside the DEDS supervisor; print the run directory."""
     from dedsctl.learning import get_task, trials
@@ -147,8 +149,8 @@ def learn(**opts: Any) -> None:
 
         if is_episodic(opts["robot"]) or opts["task_name"] == "mmi":
             return _learn_stage(opts)
-    if opts["episodes"] or opts["programs"]:
-        raise UserError("--episodes and --program are for episodic robots (dexter)")
+    if opts["episodes"] or opts["programs"] or opts["replay"]:
+        raise UserError("--episodes, --program and --replay are for episodic robots (dexter)")
     if opts["resume"]:
         return _resume(opts)
     if not opts["robot"]:
@@ -285,7 +287,7 @@ def _learn_stage(opts: dict[str, Any]) -> None:
     out = Path(opts["out"]) if opts["out"] else default_run_dir(Path(opts["runs_dir"]), "dexter", task,
                                                                opts["seed"])
     check_claim(out, "run", opts["force"])  # refuse before the simulator starts
-    learning = {k: opts[k] for k in ("alpha", "gamma") if opts.get(k) is not None}
+    learning = {k: opts[k] for k in ("alpha", "gamma", "replay") if opts.get(k) is not None}
     cfg = StageConfig(robot=robot, spec=str(opts["spec"]), out=str(out), task=task,
                       episodes=opts["episodes"] or 25, seed=opts["seed"], programs=tuple(programs),
                       eval_episodes=opts["eval_episodes"], force=opts["force"],

@@ -48,6 +48,18 @@ def seed_option(fn: F) -> F:
     )(fn)
 
 
+def replay_option(fn: F) -> F:
+    """``--replay``: how an episodic learner backs its experience up (dedsctl/learning/episodic.py)."""
+    from dedsctl.learning.episodic import REPLAYS, EpisodicSettings
+
+    return click.option(
+        "--replay", type=click.Choice(REPLAYS), default=None,
+        help="episodic robots: Q after every step is the update's fixpoint on the empirical model (model), "
+             "each episode replayed once last first (backward), or on-line only (none) "
+             f"[{EpisodicSettings().replay}]",
+    )(fn)
+
+
 def json_option(help_text: str) -> Callable[[F], F]:
     def deco(fn: F) -> F:
         return click.option("--json", "as_json", is_flag=True, help=help_text)(fn)

@@ -62,6 +62,11 @@ class WorldState:
         """Tracked link ``k`` in the base link frame."""
         return self.to_base(self.links[k])
 
+    def fingerprint(self) -> tuple[float, ...]:
+        """The measured numbers two runs of the same episode must agree on (equality checks of replays):
+        the joints here; a robot with free objects adds theirs."""
+        return tuple(float(v) for v in self.q)
+
 
 @dataclass(frozen=True)
 class Configuration:

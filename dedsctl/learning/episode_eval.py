@@ -237,8 +237,7 @@ def play_task(session: Any, ctx: EvalContext, policy: str, k: int, seed: int) ->
         trace.append((rec["state"], rec["action"]))
     final = "".join(out.state[b.name] for b in prog.state)
     success = out.state[prog.goal] == "1"
-    snap = session.world.snapshot()
-    measured = tuple(float(v) for v in (*getattr(snap, "q", ()), *getattr(snap, "ball_pos", ())))
+    measured = session.world.snapshot().fingerprint()
     return EpisodeResult(
         policy, k, success, out.actions, out.safety_violations, out.distractor_reaches,
         chooser.fallbacks if isinstance(chooser, GreedyChooser) else 0, tuple(trace), final,

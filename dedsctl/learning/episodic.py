@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from dedsctl.errors import UserError
+from dedsctl.learning.episodic_model import StageModel
 from dedsctl.learning.mmi import (
     CATALOG_SCOPES,
     Catalogs,
@@ -53,7 +54,9 @@ from dedsctl.learning.mmi import (
 #: the stream of the exploration Generator (episodes' seeds use the episode's index)
 EXPLORATION_STREAM = 2**31 - 1
 #: ``replay``: after each episode its transitions are updated once more, last first (``backward``), or not
-REPLAYS = ("backward", "none")
+#: (``none``), or after every step Q is the update's fixpoint on the empirical model (``model``: Dyna-Q;
+#: dedsctl/learning/episodic_model.py)
+REPLAYS = ("backward", "none", "model")
 #: ``posture``: a later stage's saccade draws from the posture model its learned programs carry
 #: (``carried``: stage 1's Pr(θ_head | u = u₀), dedsctl/learning/posture.py) or from the uniform grid
 POSTURES = ("carried", "uniform")
@@ -70,7 +73,7 @@ class EpisodicSettings:
     cap: int = 20
     catalog_scope: str = "episode"  # episode | lifetime (dedsctl.learning.mmi)
     pay_programs: bool = False  # True: a chosen program's outcome is a new entry paid to this level
-    replay: str = "backward"  # backward | none: the episode's own updates replayed once, last first
+    replay: str = "backward"  # backward | none | model: how experience is backed up (module docstring)
     posture: str = "carried"  # carried | uniform: the saccade model of a stage after stage 1
 
     def __post_init__(self) -> None:
@@ -287,6 +290,7 @@ def train(
     records: list[EpisodeRecord] = []
     program_outcomes: dict[str, dict[str, int]] = {}
     goal_outcomes = {"-": 0, "0": 0, "1": 0}
+    planner = StageModel([b.name for b in stage.predicates]) if settings.replay == "model" else None
     for ep in range(settings.episodes):
         ep_seed = episode_seed(seed, ep)
         presentation = session.reset(ep_seed)
@@ -314,6 +318,10 @@ def train(
             enabled2 = [] if terminal else stage.enabled(code2)
             q_update(q, code, action, r, code2, enabled2, terminal, settings.alpha, settings.gamma)
             transitions.append((code, action, r, code2, enabled2, terminal))
+            if planner is not None:
+                planner.observe(code, action, r, code2, terminal)
+                for (ps, pa), value in planner.plan(settings.gamma, stage.enabled).items():
+                    q.setdefault(ps, {})[pa] = value
             if "program" in result:
                 counts = program_outcomes.setdefault(str(result["program"]), {"-": 0, "0": 0, "1": 0})
                 counts[str(result["outcome"])] = counts.get(str(result["outcome"]), 0) + 1

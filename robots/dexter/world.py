@@ -57,6 +57,10 @@ class DexterState(WorldState):
     stereo: StereoCamera
     ball_uid: int
 
+    def fingerprint(self) -> tuple[float, ...]:
+        """The joints and where the ball is: a replayed episode must end with both equal."""
+        return (*super().fingerprint(), *(float(v) for v in self.ball_pos))
+
 
 class DexterWorld(Scene):
     """The humanoid's world in PyBullet (DIRECT unless ``gui``): the generic scene of several models."""
