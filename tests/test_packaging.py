@@ -53,10 +53,9 @@ def installed(tmp_path_factory) -> Path:
     wheel = next(wheels.glob("dedsctl-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     assert "dedsctl/robots/quadruped/robot.yaml" in names and "dedsctl/specs/quadruped.yaml" in names
-    assert (
-        "dedsctl/robots/quadruped/quadruped.urdf" in names
-        and "dedsctl/robots/quadruped/quadruped.py" in names
-    )
+    assert "dedsctl/robots/quadruped/quadruped.urdf" in names
+    for part in ("__init__", "body", "laws"):
+        assert f"dedsctl/robots/quadruped/{part}.py" in names  # the quadruped is a package too
     for part in ("__init__", "session", "laws", "body", "experimenter", "world", "sensors", "settings"):
         assert f"dedsctl/robots/dexter/{part}.py" in names  # Dexter is a package of several modules
     env = tmp / "venv"

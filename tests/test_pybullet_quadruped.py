@@ -61,7 +61,7 @@ def robot_copy(tmp_path, name: str, **replace: str) -> str:
     bot = tmp_path / name
     bot.mkdir()
     text = (here / "robot.yaml").read_text()
-    for rel in ("quadruped.urdf", "quadruped.py", "gaits.yaml", "../../specs/quadruped.yaml"):
+    for rel in ("quadruped.urdf", "__init__.py", "gaits.yaml", "../../specs/quadruped.yaml"):
         text = text.replace(f": {rel}", f": {(here / rel).resolve()}")
     for old, new in replace.items():
         assert old in text
