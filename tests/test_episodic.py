@@ -20,6 +20,7 @@ from dedsctl.learning.episodic import (
     choose,
     episode_seed,
     greedy_policy,
+    never_left,
     q_update,
     spec_feedback,
     train,
@@ -236,21 +237,52 @@ def test_greedy_policy_breaks_ties_by_row_order_and_has_no_action_where_the_valu
     assert greedy_policy(q) == {"1X": B, "10": A}
 
 
-def test_the_cap_ends_an_episode_and_bootstraps():
-    class Never(ChainWorld):
-        def execute(self, action):
-            super().execute(A)
-            self.state["p_a"] = "0"  # a never converges: b is never enabled to succeed
-            return {
-                "converged": False,
-                "controllers": [
-                    {"controller": action, "law": action[0], "input": ["r"], "bound": action, "entity": None}
-                ],
-            }
+def test_the_frozen_policy_passes_over_an_action_that_never_left_its_state():
+    """b at X- kept the value it bootstrapped from itself; it never left X-, so the program takes a; where
+    only never-leaving actions have value the state has no policy (a fallback, not a livelock)."""
+    q = {"X-": {A: 0.3, B: 0.5}, "1-": {A: 0.0, B: 0.4}, "10": {A: 0.2, B: 0.6}}
+    stays = {"X-": {B}, "1-": {B}}
+    assert greedy_policy(q, stays) == {"X-": A, "10": B}
+    assert greedy_policy(q) == {"X-": B, "1-": B, "10": B}
 
-    res = train(Never(), toy_stage(), EpisodicSettings(episodes=2, cap=3), seed=0)
-    assert [e.actions for e in res.episodes] == [3, 3]
-    assert not any(e.rewarded or e.success for e in res.episodes)
+
+class Flaky(ChainWorld):
+    """The cue exists in about half the episodes (from the episode's seed); without it b at 1- holds (1-
+    again), and a at 1- always does (p_a is 1 already): both never-leaving, but a's value bootstraps."""
+
+    def reset(self, seed: int):
+        out = super().reset(seed)
+        self.cue = seed % 2 == 0
+        return out
+
+    def execute(self, action: str):
+        law, entity = action.split("(")[0], None
+        if law == "a":
+            self.state["p_a"] = "1"
+        elif self.state["p_a"] == "1" and self.cue:
+            self.state["p_b"], entity = "1", "obj"
+        else:
+            self.state["p_b"] = "-"
+        ctl = {"controller": action, "law": law, "input": ["r"], "bound": action, "entity": entity}
+        return {"converged": True, "controllers": [ctl]}
+
+
+def test_never_left_reads_the_records_and_training_uses_it():
+    steps = [{"state": "X-", "action": B, "next": "X-"}, {"state": "X-", "action": A, "next": "1-"},
+             {"state": "1-", "action": B, "next": "11"}, {"state": "X-", "action": B, "next": "X-"},
+             {"state": "1-", "action": A, "next": "1-"}, {"state": "1-", "action": A, "next": "X-"}]
+    assert never_left([NS(steps=steps)]) == {"X-": {B}, "1-": set()}
+    livelocks = 0
+    for seed in range(40):
+        res = train(Flaky(), toy_stage(), EpisodicSettings(episodes=25), seed=seed)
+        loops = never_left(res.episodes)
+        assert res.greedy == greedy_policy(res.q, loops)
+        assert all(a not in loops.get(s, set()) for s, a in res.greedy.items())
+        plain = greedy_policy(res.q)
+        if plain.get("1-") == A:  # argmax Q would repeat a at 1- to the cap
+            livelocks += 1
+            assert res.greedy["1-"] == B
+    assert livelocks >= 4  # 8 of these 40 seeds
 
 
 @pytest.mark.parametrize(

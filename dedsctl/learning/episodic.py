@@ -216,19 +216,40 @@ def load_stage(
     )
 
 
-def greedy_policy(q: Mapping[str, Mapping[str, float]]) -> dict[str, str]:
+def greedy_policy(
+    q: Mapping[str, Mapping[str, float]], stays: Mapping[str, set[str]] | None = None
+) -> dict[str, str]:
     """argmax_a Q(s, a) per state whose value is positive; ties go to the first action in the row's order
     (the supervisor's).  A state where every Q is 0 has no policy: nothing learned leads to reward from
     there, the value function is flat (§V: "absorbing states correspond to convergence events with
     Φ̇ = 0"), so the frozen program stops there and reports its goal's value, and the evaluation
-    counts a fallback instead of replaying an arbitrary first action."""
+    counts a fallback instead of replaying an arbitrary first action.
+
+    ``stays`` (state → the actions that, every time training took them there, left the state unchanged)
+    are passed over: the frozen program is deterministic, so such an action would be taken again in the
+    same state to the cap, a livelock.  On-line Q-learning keeps it valuable -- its update bootstraps from
+    its own state's maximum, Q ← 0.9 Q + 0.1 · 0.8 Q, 2 % a visit -- long after the reward it once led
+    to came from something else (stage 1: track at ``0-`` with no cue in view).  An action that ever
+    left the state keeps its place, so waiting for the experimenter stays possible where it once worked."""
     out = {}
     for s, row in q.items():
-        if row:
-            best = max(row.values())
+        skip = stays.get(s, set()) if stays else set()
+        kept = {a: v for a, v in row.items() if a not in skip}
+        if kept:
+            best = max(kept.values())
             if best > 0:
-                out[s] = next(a for a, v in row.items() if v == best)
+                out[s] = next(a for a, v in kept.items() if v == best)
     return out
+
+
+def never_left(episodes: list[EpisodeRecord]) -> dict[str, set[str]]:
+    """Per state, the actions whose every recorded step from it ended in it again."""
+    left: dict[str, dict[str, bool]] = {}
+    for ep in episodes:
+        for st in ep.steps:
+            row = left.setdefault(st["state"], {})
+            row[st["action"]] = row.get(st["action"], False) or st["next"] != st["state"]
+    return {s: {a for a, moved in row.items() if not moved} for s, row in left.items()}
 
 
 def choose(
@@ -375,4 +396,4 @@ def train(
         records.append(record)
         if on_episode is not None:
             on_episode(record)  # before the next reset: the session still shows the episode's end
-    return TrainingResult(q, greedy_policy(q), records, program_outcomes, goal_outcomes)
+    return TrainingResult(q, greedy_policy(q, never_left(records)), records, program_outcomes, goal_outcomes)
