@@ -206,7 +206,7 @@ def test_a_task_the_robot_cannot_supply_is_refused():
 
 
 def test_the_policy_chain_sets_retries_aside_and_ends_at_the_goal_or_a_cycle():
-    from dedsctl.learning.stage import chain_of
+    from dedsctl.learning.stage_summary import policy_chain as chain_of
 
     moves = [("XX", TRACK, "X-"), ("X-", SACCADE, "1-"), ("1-", SACCADE, "1-"), ("1-", SACCADE, "1-"),
              ("1-", SACCADE, "10"), ("10", TRACK, "11")]
