@@ -89,6 +89,7 @@ def test_the_cli_refuses_a_bad_curriculum_in_one_line_exit_2(tmp_path):
         (["--robot", "dexter", "--spec", str(SPECS / "dexter-stage1.yaml"), "--trials", "2"],
          "dedsctl curriculum"),
         (["--robot", "quadruped", "--episodes", "3"], "for episodic robots"),
+        (["--robot", "quadruped", "--replay", "model"], "for episodic robots"),
     ],
 )
 def test_learn_refuses_what_a_robot_cannot_supply_in_one_line(args, message, tmp_path):
@@ -121,6 +122,10 @@ def test_a_curriculum_runs_its_stages_in_order_and_writes_the_table(stand_in, tm
     cur.run_curriculum(str(p), out, 3, 1, 1, 2, True, figures=False)  # --force replaces it
     with pytest.raises(UserError, match="not a curriculum directory"):
         cur.run_curriculum(str(p), run, 3, 1, 1, 2, True, figures=False)  # a run is not a curriculum
+    assert json.loads((run / "config.json").read_text())["learning"]["replay"] == "backward"
+    cur.run_curriculum(str(p), out, 3, 1, 1, 2, True, figures=False, replay="none")  # every stage's
+    assert json.loads((out / "config.json").read_text())["replay"] == "none"
+    assert json.loads((run / "config.json").read_text())["learning"]["replay"] == "none"
 
 
 def test_trials_go_through_the_local_executor(stand_in, tmp_path, monkeypatch):

@@ -21,7 +21,10 @@ last first, by the same rule and α, γ: the reward of a grasp then reaches the 
 that earned it at once instead of one step per later visit.  Stage 2 presents a graspable object in
 about 6 of its 25 episodes (25 %), and with one-step backups alone the three-step chain SaccadeTrack,
 reach, grab had values only at its last step after them (docs/mmi.md); ``replay: none`` is plain on-line
-Q-learning.  The paper says Q-learning and its numbers, not how often experience is backed up.
+Q-learning; ``replay: model`` sets Q after every step to the update's fixpoint on the empirical model
+(:mod:`dedsctl.learning.episodic_model`), which the partly hidden state defeats in stage 2 (docs/mmi.md).
+The paper says Q-learning and its numbers, not how often experience is backed up.  The frozen greedy
+policy passes over actions that never left their state in training (:func:`greedy_policy`).
 
 A program used as an action counts as one action of this level whatever it does inside (Fig. 1).
 A safety violation is the project's one rule for Dexter (it cannot fall): a next state the supervisor
