@@ -20,9 +20,9 @@ from dedsctl.learning.episodic import (
     choose,
     episode_seed,
     greedy_policy,
-    never_left,
     q_update,
     spec_feedback,
+    stuck_actions,
     train,
 )
 from dedsctl.spec import loads_spec
@@ -237,7 +237,7 @@ def test_greedy_policy_breaks_ties_by_row_order_and_has_no_action_where_the_valu
     assert greedy_policy(q) == {"1X": B, "10": A}
 
 
-def test_the_frozen_policy_passes_over_an_action_that_never_left_its_state():
+def test_the_frozen_policy_passes_over_a_stuck_action():
     """b at X- kept the value it bootstrapped from itself; it never left X-, so the program takes a; where
     only never-leaving actions have value the state has no policy (a fallback, not a livelock)."""
     q = {"X-": {A: 0.3, B: 0.5}, "1-": {A: 0.0, B: 0.4}, "10": {A: 0.2, B: 0.6}}
@@ -267,21 +267,28 @@ class Flaky(ChainWorld):
         return {"converged": True, "controllers": [ctl]}
 
 
-def test_never_left_reads_the_records_and_training_uses_it():
-    steps = [{"state": "X-", "action": B, "next": "X-"}, {"state": "X-", "action": A, "next": "1-"},
-             {"state": "1-", "action": B, "next": "11"}, {"state": "X-", "action": B, "next": "X-"},
-             {"state": "1-", "action": A, "next": "1-"}, {"state": "1-", "action": A, "next": "X-"}]
-    assert never_left([NS(steps=steps)]) == {"X-": {B}, "1-": set()}
+def test_stuck_actions_are_those_that_leave_in_at_most_one_try_in_cap():
+    def step(s, a, y):
+        return {"state": s, "action": a, "next": y}
+
+    steps = [step("X-", B, "X-"), step("X-", A, "1-"), step("1-", B, "11"), step("X-", B, "X-"),
+             step("1-", A, "1-"), step("1-", A, "X-")]
+    assert stuck_actions([NS(steps=steps)], cap=20) == {"X-": {B}}
+    # 22 stays and 1 leave in 23 tries: 1/23 ≤ 1/20, as good as never leaving in a 20-action episode
+    many = [step("0-", A, "0-")] * 22 + [step("0-", A, "1-")]
+    many += [step("0-", B, "0-")] * 18 + [step("0-", B, "1-")] * 2
+    assert stuck_actions([NS(steps=many)], cap=20) == {"0-": {A}}
+    assert stuck_actions([NS(steps=many)], cap=5) == {"0-": {A, B}}  # 2 of 20 leave: ≤ 1/5
     livelocks = 0
     for seed in range(40):
         res = train(Flaky(), toy_stage(), EpisodicSettings(episodes=25), seed=seed)
-        loops = never_left(res.episodes)
-        assert res.greedy == greedy_policy(res.q, loops)
-        assert all(a not in loops.get(s, set()) for s, a in res.greedy.items())
+        stuck = stuck_actions(res.episodes, 20)
+        assert res.greedy == greedy_policy(res.q, stuck)
+        assert all(a not in stuck.get(s, set()) for s, a in res.greedy.items())
         plain = greedy_policy(res.q)
         if plain.get("1-") == A:  # argmax Q would repeat a at 1- to the cap
             livelocks += 1
-            assert res.greedy["1-"] == B
+            assert res.greedy.get("1-") in (B, None)  # b, or no policy where b stuck as well
     assert livelocks >= 4  # 8 of these 40 seeds
 
 

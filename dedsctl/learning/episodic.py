@@ -24,7 +24,7 @@ reach, grab had values only at its last step after them (docs/mmi.md); ``replay:
 Q-learning; ``replay: model`` sets Q after every step to the update's fixpoint on the empirical model
 (:mod:`dedsctl.learning.episodic_model`), which the partly hidden state defeats in stage 2 (docs/mmi.md).
 The paper says Q-learning and its numbers, not how often experience is backed up.  The frozen greedy
-policy passes over actions that never left their state in training (:func:`greedy_policy`).
+policy passes over actions that would hold it in their state for its whole cap (:func:`stuck_actions`).
 
 A program used as an action counts as one action of this level whatever it does inside (Fig. 1).
 A safety violation is the project's one rule for Dexter (it cannot fall): a next state the supervisor
@@ -228,12 +228,11 @@ def greedy_policy(
     Φ̇ = 0"), so the frozen program stops there and reports its goal's value, and the evaluation
     counts a fallback instead of replaying an arbitrary first action.
 
-    ``stays`` (state → the actions that, every time training took them there, left the state unchanged)
-    are passed over: the frozen program is deterministic, so such an action would be taken again in the
-    same state to the cap, a livelock.  On-line Q-learning keeps it valuable -- its update bootstraps from
-    its own state's maximum, Q ← 0.9 Q + 0.1 · 0.8 Q, 2 % a visit -- long after the reward it once led
-    to came from something else (stage 1: track at ``0-`` with no cue in view).  An action that ever
-    left the state keeps its place, so waiting for the experimenter stays possible where it once worked."""
+    ``stays`` (state → the actions that would hold a frozen program in that state for its whole cap,
+    :func:`stuck_actions`) are passed over: the program is deterministic, so while the state stays it takes
+    the same action again.  On-line Q-learning keeps such an action valuable -- its update bootstraps from
+    its own state's maximum, Q ← 0.9 Q + 0.1 · 0.8 Q, 2 % a visit -- long after the reward it once led to
+    came from something else (stage 1: track at ``0-`` with no cue in view, which holds the head)."""
     out = {}
     for s, row in q.items():
         skip = stays.get(s, set()) if stays else set()
@@ -245,14 +244,24 @@ def greedy_policy(
     return out
 
 
-def never_left(episodes: list[EpisodeRecord]) -> dict[str, set[str]]:
-    """Per state, the actions whose every recorded step from it ended in it again."""
-    left: dict[str, dict[str, bool]] = {}
+def stuck_actions(episodes: list[EpisodeRecord], cap: int) -> dict[str, set[str]]:
+    """Per state, the actions that left it in at most 1/``cap`` of their recorded tries from it.
+
+    Why 1/cap: a frozen program repeats its action while the state stays, and an action that leaves with
+    probability p takes 1/p tries on average; at p ≤ 1/cap that is the whole episode (20 actions), the
+    same outcome as never leaving.  An action never tried, or tried once and left, is not stuck.
+    """
+    tries: dict[tuple[str, str], list[int]] = {}
     for ep in episodes:
         for st in ep.steps:
-            row = left.setdefault(st["state"], {})
-            row[st["action"]] = row.get(st["action"], False) or st["next"] != st["state"]
-    return {s: {a for a, moved in row.items() if not moved} for s, row in left.items()}
+            n = tries.setdefault((st["state"], st["action"]), [0, 0])
+            n[0] += 1
+            n[1] += st["next"] != st["state"]
+    out: dict[str, set[str]] = {}
+    for (state, action), (n, left) in tries.items():
+        if left * cap <= n:
+            out.setdefault(state, set()).add(action)
+    return out
 
 
 def choose(
@@ -399,4 +408,5 @@ def train(
         records.append(record)
         if on_episode is not None:
             on_episode(record)  # before the next reset: the session still shows the episode's end
-    return TrainingResult(q, greedy_policy(q, never_left(records)), records, program_outcomes, goal_outcomes)
+    stuck = stuck_actions(records, settings.cap)
+    return TrainingResult(q, greedy_policy(q, stuck), records, program_outcomes, goal_outcomes)
