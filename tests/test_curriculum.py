@@ -77,6 +77,13 @@ def test_the_cli_refuses_a_bad_curriculum_in_one_line_exit_2(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_the_replay_option_offers_what_the_learner_knows():
+    from dedsctl.cli.options import REPLAY_CHOICES, REPLAY_DEFAULT
+    from dedsctl.learning.episodic import REPLAYS, EpisodicSettings
+
+    assert REPLAYS == REPLAY_CHOICES and EpisodicSettings().replay == REPLAY_DEFAULT
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

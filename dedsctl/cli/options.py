@@ -48,15 +48,19 @@ def seed_option(fn: F) -> F:
     )(fn)
 
 
+#: dedsctl.learning.episodic.REPLAYS and EpisodicSettings().replay, spelled here so that --help imports no
+#: learning code (tests/test_startup.py; tests/test_curriculum.py checks they agree)
+REPLAY_CHOICES = ("backward", "none", "model")
+REPLAY_DEFAULT = "backward"
+
+
 def replay_option(fn: F) -> F:
     """``--replay``: how an episodic learner backs its experience up (dedsctl/learning/episodic.py)."""
-    from dedsctl.learning.episodic import REPLAYS, EpisodicSettings
-
     return click.option(
-        "--replay", type=click.Choice(REPLAYS), default=None,
+        "--replay", type=click.Choice(REPLAY_CHOICES), default=None,
         help="episodic robots: Q after every step is the update's fixpoint on the empirical model (model), "
              "each episode replayed once last first (backward), or on-line only (none) "
-             f"[{EpisodicSettings().replay}]",
+             f"[{REPLAY_DEFAULT}]",
     )(fn)
 
 
