@@ -55,6 +55,32 @@ def test_a_ball_on_the_table_is_tracked_reached_and_grabbed(stage2):
     assert all(snap.ball_uid in touched for touched in snap.finger_contact_bodies)
 
 
+def test_a_hand_closed_on_the_way_down_stops_pushing_and_the_ball_can_still_be_grasped(stage2):
+    """`grab ◁ reach` on a ball on the table: the fingers close while the hand descends, so a fingertip
+    lands on top of the ball and the reach is held back.  Its references used to run on (0.3 rad ahead of
+    the joints, ~100 N on the ball after the action), and the next reach pushed the ball away with the
+    flexed finger: SaccadeTrack, reach, grab then failed in every such episode."""
+    session = stage2
+    state = PROGRAMS["ReachGrab"].state
+    session.reset(0)
+    session.world.place_ball(np.array([0.49, 0.04, 0.731]))
+    session.world.step(30)
+    arm, hand = session.world.columns["left_arm"], session.world.columns["left_hand"]
+    session.execute("grab(left_hand)->left_hand ◁ reach(left_arm)->left_arm")
+    assert session.observe(state)["p_reach"] == "0"  # held back above the ball, not at it
+    snap = session.world.snapshot()
+    windup = session.body.law_settings.arm_windup
+    assert float(np.abs(session.runtime.command.q_ref[arm] - snap.q[arm]).max()) <= windup
+    assert np.allclose(session.runtime.command.q_ref[hand], SETTINGS.finger_open)  # no grasp: hand opens
+    ball = snap.ball_pos.copy()
+    session.execute("SaccadeTrack")
+    session.execute("reach(left_arm)->left_arm")
+    assert session.observe(state)["p_reach"] == "1"
+    assert np.linalg.norm(session.world.snapshot().ball_pos[:2] - ball[:2]) < 0.02  # not pushed away
+    session.execute("grab(left_hand)->left_hand")
+    assert session.observe(state)["p_grab"] == "1"
+
+
 def test_an_empty_grab_has_no_reference_and_opens_the_hand(stage2):
     session = stage2
     session.reset(1)

@@ -102,6 +102,7 @@ settings:
     hand_speed: 0.25            # m/s
     orient_gain: 3.0            # 1/s on the grasp-orientation error
     reach_tol: 0.03             # m
+    arm_windup: 0.05            # rad: a blocked arm law leaves the arm where it is, not pressing (docs/dexter.md)
     workspace: [0.0, 0.30, 0.783, 0.78]   # shoulder x, y, z and reach radius (m) of the left arm
     f_ref: 5.0                  # N per fingertip
     grab_gain: 18.0             # 1/s on the force error

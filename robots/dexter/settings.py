@@ -104,6 +104,7 @@ class LawSettings:
     hand_speed: float = 0.25  # m/s
     orient_gain: float = 3.0  # 1/s on the grasp-orientation error
     reach_tol: float = 0.03  # m
+    arm_windup: float = 0.05  # rad: an arm reference this far ahead of the measured joints is blocked
     workspace: tuple[float, float, float, float] = (0.0, 0.30, 0.783, 0.78)  # shoulder x, y, z; radius (m)
     f_ref: float = 5.0  # N per fingertip
     grab_gain: float = 18.0  # 1/s on the force error
