@@ -5,6 +5,8 @@
     python benchmarks/dexter.py programs --episodes 50 [--stages 1 2 3] [--policy program|random] [--cap N]
     python benchmarks/dexter.py grasp --trials 20    # ReachGrab, then cond moves the ball 0.3 m
     python benchmarks/dexter.py profile --stages 1 --episodes 6 --eval-episodes 6   # cProfile of a stage
+    python benchmarks/dexter.py sequence --episodes 8 --mode table \
+        --actions "grab ◁ reach; SaccadeTrack; reach; grab"   # fixed stage-2 actions, per presentation
 
 ``programs`` runs, per stage, ``--episodes`` *achievable* seeded episodes (the experimenter's draw is
 made first; episodes that do not present what the goal needs are skipped and counted) with the
@@ -15,6 +17,10 @@ the hand frame changes by at most 1 cm.  ``profile`` runs one stage's MMI traini
 evaluation (greedy, reference and random, played in this process so the profiler sees them) under
 cProfile and prints, for each, the physics steps, control ticks and actions, the calls of the costly
 bindings (stepSimulation, rayTestBatch, getCameraImage) and the functions with the most own time.
+``sequence`` plays a fixed list of stage-2 actions (``;``-separated; ``reach``, ``grab`` and ``grab ◁
+reach`` stand for the left arm's and hand's laws) in ``--episodes`` achievable episodes of one
+presentation ``--mode`` (table or handed), stopping at a grasp, and prints each episode's states and
+the entity each action acted on, then how many ended in a grasp.
 """
 
 from __future__ import annotations
@@ -213,9 +219,46 @@ def profile_figures(stages: list[int], episodes: int, eval_episodes: int, seed: 
         session.close()
 
 
+def _stage2_action(short: str) -> str:
+    names = {"reach": "reach(left_arm)->left_arm", "grab": "grab(left_hand)->left_hand"}
+    return " ◁ ".join(names.get(part.strip(), part.strip()) for part in short.split("◁"))
+
+
+def sequence_figures(actions: list[str], episodes: int, mode: str | None, seed: int) -> None:
+    settings = load_settings(DEXTER / "robot.yaml")
+    programs = load_programs(DEXTER / "programs.yaml")
+    prog = programs["ReachGrab"]
+    session = DexterSession(settings, 2, programs)
+    done = grasps = ep = 0
+    while done < episodes:
+        presentation = session.reset(seed * 100_000 + ep)
+        ep += 1
+        if not presentation.achievable or (mode and presentation.mode != mode):
+            continue
+        done += 1
+        state = session.observe(prog.state)
+        trace = ["".join(state.values())]
+        for action in actions:
+            result = session.execute(action)
+            if "program" in result:
+                last = [step["result"] for step in result["steps"] if "controllers" in step["result"]][-1:]
+                entities = [c["entity"] for r in last for c in r["controllers"]]
+            else:
+                entities = [c["entity"] for c in result["controllers"]]
+            state = session.observe(prog.state)
+            acted = ", ".join(str(e) for e in entities)
+            trace.append(f"{action.split('(')[0]} [{acted}] {''.join(state.values())}")
+            if state[prog.goal] == "1":
+                break
+        grasps += state[prog.goal] == "1"
+        print(f"{presentation.mode:6s} " + " -> ".join(trace), flush=True)
+    session.close()
+    print(f"{grasps} of {done} {mode or 'achievable'} episodes ended in a grasp")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["perf", "programs", "grasp", "profile"])
+    ap.add_argument("what", choices=["perf", "programs", "grasp", "profile", "sequence"])
     ap.add_argument("--eval-episodes", type=int, default=6, help="profile: achievable evaluation episodes")
     ap.add_argument("--top", type=int, default=15, help="profile: functions listed")
     ap.add_argument("--episodes", type=int, default=50)
@@ -224,11 +267,16 @@ def main() -> None:
     ap.add_argument("--policy", choices=["program", "random"], default="program")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cap", type=int, default=None, help="actions per episode (default: the program's, 20)")
+    ap.add_argument("--actions", default="SaccadeTrack; reach; grab", help="sequence: ';'-separated actions")
+    ap.add_argument("--mode", choices=["table", "handed"], default=None, help="sequence: the presentations")
     args = ap.parse_args()
     if args.what == "perf":
         perf_figures(args.seed)
     elif args.what == "profile":
         profile_figures(args.stages, args.episodes, args.eval_episodes, args.seed, args.top)
+    elif args.what == "sequence":
+        actions = [_stage2_action(a) for a in args.actions.split(";")]
+        sequence_figures(actions, args.episodes, args.mode, args.seed)
     elif args.what == "programs":
         programs_figures(args.stages, args.episodes, args.policy, args.seed, args.cap)
     else:
