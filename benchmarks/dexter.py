@@ -247,7 +247,13 @@ def sequence_figures(actions: list[str], episodes: int, mode: str | None, seed: 
                 entities = [c["entity"] for c in result["controllers"]]
             state = session.observe(prog.state)
             acted = ", ".join(str(e) for e in entities)
-            trace.append(f"{action.split('(')[0]} [{acted}] {''.join(state.values())}")
+            snap = session.world.snapshot()
+            arm = session.world.columns["left_arm"]
+            lead = float(np.abs(session.runtime.command.q_ref[arm] - snap.q[arm]).max())
+            force = float(np.max(snap.fingertip_forces))
+            code = "".join(state.values())
+            name = action.split("(")[0]
+            trace.append(f"{name} [{acted}] {code} ({force:.0f} N, arm ref {lead:.2f} rad ahead)")
             if state[prog.goal] == "1":
                 break
         grasps += state[prog.goal] == "1"
