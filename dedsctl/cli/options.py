@@ -99,7 +99,7 @@ def learner_options(fn: F) -> F:
         click.option("--gamma", type=float, help="discount γ [0.9]"),
         click.option("--eps-start", type=float, help="initial ε [1.0]"),
         click.option("--eps-floor", type=float, help="ε floor [0.1]"),
-        click.option("--eps-decay-steps", type=int, help="steps from start to floor [500]"),
+        click.option("--eps-decay-steps", type=int, help="steps from start to floor [300]"),
         click.option(
             "--eps-decay", type=click.Choice(["exponential", "linear"]), help="decay shape [exponential]"
         ),

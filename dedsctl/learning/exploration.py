@@ -7,7 +7,11 @@ gait pattern is found", and then turns exploration off to measure the learned ga
 Every number here is configurable because other robots and tasks need other ones;
 the defaults are the paper's.  How fast ε decays is not stated in the paper: we
 decay geometrically to the floor over ``decay_steps`` (fast early, when random
-actions teach the most, slow later), and offer a linear decay too.
+actions teach the most, slow later), and offer a linear decay too.  The default
+of 300 steps is measured, not the paper's: with optimistic exploration every step
+of the decay is exploratory, and on the quadruped 300 steps put the gait in the
+model as often as 500 did while the floor's greedy steps start correcting lucky
+first tries 200 steps sooner (docs/results.md, issue 9, "A shorter optimistic phase").
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ class EpsilonSchedule(BaseModel):
 
     start: float = Field(1.0, ge=0.0, le=1.0, description="ε at step 0 (1.0: purely random actions)")
     floor: float = Field(0.1, ge=0.0, le=1.0, description="minimum ε held until explore_until")
-    decay_steps: int = Field(500, ge=0, description="steps from start to floor")
+    decay_steps: int = Field(300, ge=0, description="steps from start to floor")
     kind: Literal["exponential", "linear"] = "exponential"
     explore_until: int | None = Field(
         1000, ge=0, description="first step of the evaluation phase (ε = 0); None: never stop exploring"
