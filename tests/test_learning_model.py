@@ -91,7 +91,8 @@ def test_model_round_trips_and_transfers_counts():
 
 
 def test_epsilon_schedule():
-    s = EpsilonSchedule()
+    assert EpsilonSchedule().decay_steps == 300  # the measured default (docs/results.md, issue 9)
+    s = EpsilonSchedule(decay_steps=500)
     assert s.epsilon(0) == 1.0
     assert s.epsilon(500) == pytest.approx(0.1)
     assert s.epsilon(250) == pytest.approx(math.sqrt(0.1))  # geometric: halfway in log space
