@@ -121,8 +121,8 @@ class Law(ABC):
     def activate(self, state: WorldState, command: Command) -> None:  # noqa: B027 - optional hook
         """Called once when the composite starts (after ``engaged`` is known)."""
 
-    def deactivate(self, command: Command) -> None:  # noqa: B027 - optional hook
-        """Called once when the composite ends (before the settling period)."""
+    def deactivate(self, state: WorldState, command: Command) -> None:  # noqa: B027 - optional hook
+        """Called once when the composite ends (before settling), with the state of its last tick."""
 
     @abstractmethod
     def jacobian(self, state: WorldState, command: Command) -> Array:

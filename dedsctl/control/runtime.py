@@ -174,7 +174,7 @@ class Runtime:
                 quiescent = True
                 break
         for law in laws:
-            law.deactivate(cmd)
+            law.deactivate(state, cmd)
         history: list[tuple[PredicateValue, ...]] = []
         n_settle = max(1, int(round(ex.settle / dt)))
         n_window = max(1, int(round(ex.observe_window / dt)))

@@ -170,17 +170,13 @@ class ArmLaw(DexterLaw):
     def jacobian(self, state: DexterState, command: DexterCommand) -> Array:  # type: ignore[override]
         return self.rows("left_arm", state.arm_jacobian)
 
-    def activate(self, state: DexterState, command: DexterCommand) -> None:  # type: ignore[override]
-        super().activate(state, command)
-        self.last_state = state
-
-    def deactivate(self, command: DexterCommand) -> None:  # type: ignore[override]
+    def deactivate(self, state: DexterState, command: DexterCommand) -> None:  # type: ignore[override]
         """A blocked arm stops pushing: the law's references are integrated increments, so a hand held
         back by contact (a closed finger on the ball, the table) leaves them running ahead of the
         measured joints, and the position servos would go on pressing the hand into what stopped it
         after the action ended.  Past ``arm_windup`` rad the arm's reference is set to where it is."""
         cols = self.body.cols["left_arm"]
-        q = self.last_state.q[cols]
+        q = state.q[cols]
         if float(np.abs(command.q_ref[cols] - q).max()) > self.body.law_settings.arm_windup:
             command.q_ref[cols] = q
 
@@ -238,7 +234,6 @@ class Reach(ArmLaw):
         self._aim(self.body.clip_to_workspace(np.mean(self.samples, axis=0)))
 
     def term(self, state: DexterState, command: DexterCommand, dt: float) -> TaskTerm:  # type: ignore[override]
-        self.last_state = state
         if self.target is None:
             return TaskTerm(np.zeros((0, self.body.n_joints)), np.zeros(0))
         s = self.body.law_settings
@@ -283,7 +278,6 @@ class Cond(ArmLaw):
         return self.body.held_point(state, self.binding.inputs[0])
 
     def term(self, state: DexterState, command: DexterCommand, dt: float) -> TaskTerm:  # type: ignore[override]
-        self.last_state = state
         x = self.held(state)
         s = self.body.law_settings
         dx = np.zeros(3)
@@ -323,12 +317,7 @@ class Grab(DexterLaw):
     def jacobian(self, state: DexterState, command: DexterCommand) -> Array:  # type: ignore[override]
         return self.rows("left_hand", -self.body.law_settings.finger_stiffness * np.eye(2))
 
-    def activate(self, state: DexterState, command: DexterCommand) -> None:  # type: ignore[override]
-        super().activate(state, command)
-        self.last_state = state
-
     def term(self, state: DexterState, command: DexterCommand, dt: float) -> TaskTerm:  # type: ignore[override]
-        self.last_state = state  # what deactivate judges the grasp by
         s = self.body.law_settings
         err = s.f_ref - state.fingertip_forces
         step = np.clip(s.grab_gain * err * dt, -s.force_rate * dt, s.force_rate * dt)
@@ -340,14 +329,14 @@ class Grab(DexterLaw):
         f_ref = self.body.law_settings.f_ref
         return QUADRATIC.value((f_ref - state.fingertip_forces) / f_ref)
 
-    def deactivate(self, command: DexterCommand) -> None:  # type: ignore[override]
+    def deactivate(self, state: DexterState, command: DexterCommand) -> None:  # type: ignore[override]
         """A grab that ends without a grasp at its reference forces opens the hand again.
 
         The paper's hand rests "in a fixed posture with fingers extended"; only a grasp that holds
         (p_grab = 1) is kept for what follows (cond carries it).  Anything else -- an empty grab, or
         fingers that closed during a reach and ended pressing one fingertip on the object or the table
         -- would otherwise stay flexed, and the next reach would push the object with a closed finger."""
-        if self.observe(self.body, self.binding.inputs, self.last_state) is not P.CONVERGED:
+        if self.observe(self.body, self.binding.inputs, state) is not P.CONVERGED:
             command.q_ref[self.body.cols["left_hand"]] = self.body.finger_open
 
     @classmethod

@@ -105,7 +105,7 @@ class TripodContact(Law):
         self._k_descent = int(high[-1])
         self._plan(cmd)
 
-    def deactivate(self, command: Command) -> None:
+    def deactivate(self, state: WorldState, command: Command) -> None:
         command.swinging.discard(self.leg)  # type: ignore[attr-defined]
 
     def _plan(self, cmd: QuadrupedCommand) -> None:
