@@ -19,8 +19,9 @@ cProfile and prints, for each, the physics steps, control ticks and actions, the
 bindings (stepSimulation, rayTestBatch, getCameraImage) and the functions with the most own time.
 ``sequence`` plays a fixed list of stage-2 actions (``;``-separated; ``reach``, ``grab`` and ``grab ◁
 reach`` stand for the left arm's and hand's laws) in ``--episodes`` achievable episodes of one
-presentation ``--mode`` (table or handed), stopping at a grasp, and prints each episode's states and
-the entity each action acted on, then how many ended in a grasp.
+presentation ``--mode`` (table or handed), stopping at a grasp, and prints each episode's states, the
+entity each action acted on, the largest fingertip force and how far the arm's position reference
+stands ahead of its joints after each action, then how many episodes ended in a grasp.
 """
 
 from __future__ import annotations
