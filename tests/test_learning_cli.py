@@ -184,3 +184,23 @@ def test_explore_and_plan_options_are_recorded_and_shown(toy, tmp_path):
     r = _learn("--robot", "quadruped", "--spec", str(toy["spec"]), "--out", str(tmp_path / "x"),
                "--explore", "rmax", "--plan", "none", *FAST)
     assert r.exit_code == 2 and "plan=vi or sweep" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_transfer_from_a_trials_run_pairs_trial_i_with_its_trial_nn(toy, tmp_path):
+    src = tmp_path / "ccw"
+    assert _learn("--robot", "quadruped", "--spec", str(toy["spec"]), "--out", str(src), "--trials", "2",
+                  "--jobs", "1", "-q", *FAST).exit_code == 0
+    dst = tmp_path / "cw"
+    r = _learn("--robot", "quadruped", "--spec", str(toy["spec"]), "--out", str(dst), "--task", "turn-cw",
+               "--trials", "2", "--jobs", "1", "--model", str(src), "-q", *FAST)
+    assert r.exit_code == 0, r.output
+    for i in range(2):
+        t = json.loads((dst / f"trial-{i:02d}" / "config.json").read_text())["transfer"]
+        assert t["run"] == str(src / f"trial-{i:02d}")
+    # more trials than the source has, or one run from a set of trials: one line, exit 2
+    for extra, msg in ((["--trials", "3", "--jobs", "1"], "trial trial-02 is missing"),
+                       ([], "a --trials run; name one of its trial-NN runs")):
+        r = CliRunner().invoke(main, ["learn", "--robot", "quadruped", "--spec", str(toy["spec"]), "--out",
+                                      str(tmp_path / "o"), "--task", "turn-cw", "--model", str(src), "-q",
+                                      *extra, *FAST])
+        assert r.exit_code == 2 and msg in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.output

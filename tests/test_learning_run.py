@@ -236,6 +236,44 @@ def test_transfer_learns_faster_than_scratch(tmp_path):
     assert early["transfer"] > early["scratch"] + 0.03, early
 
 
+def test_a_transfer_run_continues_the_sources_decay_or_restarts_it(tmp_path):
+    """continue (the default): the source's observations count as decay steps taken, so a source that
+    finished its decay starts the new run at the floor, exploiting; restart: ε from the start value again.
+    The evaluation phase begins at the run's own explore_until either way."""
+    src = tmp_path / "ccw"
+    learner, actions = _start(src, explore="ucb", plan="vi")
+    runmod.execute(src, learner)
+    n_src = learner.model.n_observations
+    assert n_src == SHORT["steps"]
+    first = {}
+    for mode in ("continue", "restart"):
+        cfg = _config(explore="ucb", plan="vi", transfer_schedule=mode)
+        lr = new_run(tmp_path / mode, backend=ToyBackend(seed=3), actions=actions, task=get_task("turn-cw"),
+                     config=cfg, robot="toy", spec_path=None, transfer_from=src)
+        on_disk = read_json(tmp_path / mode / "config.json")
+        assert on_disk["learner"]["experience"] == (n_src if mode == "continue" else 0)
+        assert on_disk["transfer"]["observations"] == n_src
+        runmod.execute(tmp_path / mode, lr)
+        first[mode] = lr.records
+        assert all(r["epsilon"] == 0.0 for r in lr.records[300:]) and lr.records[299]["epsilon"] > 0.0
+    assert all(r["epsilon"] == pytest.approx(0.1) for r in first["continue"][:300])
+    assert first["restart"][0]["epsilon"] == 1.0 and first["restart"][149]["epsilon"] > 0.1
+    # restart's all-out optimistic phase explores every step; continue's floor mostly exploits the model
+    assert all(r["explored"] for r in first["restart"][:150])
+    assert sum(r["explored"] for r in first["continue"][:150]) < 40
+
+
+def test_the_decay_counts_experience_taken_before_step_0():
+    from dedsctl.learning.exploration import EpsilonSchedule
+
+    s = EpsilonSchedule(start=1.0, floor=0.1, decay_steps=300, explore_until=1000)
+    assert s.epsilon(100, experience=50) == pytest.approx(s.epsilon(150))
+    assert s.epsilon(0, experience=300) == s.epsilon(0, experience=5000) == 0.1
+    assert s.decaying(0, 299) and not s.decaying(0, 300) and not s.decaying(1, 299)
+    assert s.epsilon(1000, experience=5000) == 0.0  # the evaluation phase: the run's own steps
+    assert s.epsilon(999, experience=5000) == 0.1
+
+
 def test_transfer_bad_input(tmp_path):
     actions = ActionSpace(ToySupervisor())
     cfg = _config()

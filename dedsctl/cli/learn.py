@@ -161,9 +161,7 @@ def learn(**opts: Any) -> None:
     task = get_task(opts["task_name"] or DEFAULT_TASK)  # unknown task: UserError before anything starts
     spec_path = resolve_spec(robot, opts["spec"])
     supervised = not opts["no_supervisor"]
-    model_run = opts["model_run"]
-    if model_run is not None and not (Path(model_run) / "config.json").is_file():
-        raise UserError(f"--model {model_run}: not a learning run (no config.json)")
+    model_runs = _model_runs(opts["model_run"], opts["trials"])
     tag = (Path(robot).stem if robot.endswith((".yaml", ".yml")) else Path(robot).name) + (
         "" if supervised else "-nosup"
     )
@@ -173,7 +171,7 @@ def learn(**opts: Any) -> None:
             index=i, robot=robot, spec_path=str(spec_path), task=task.name, out=str(out),
             settings=learner_settings(opts, opts["seed"] + i, supervised),
             force=opts["force"] and opts["trials"] == 1,  # trials: the parent is replaced as a whole
-            model_run=model_run, offline=opts["offline"], gif_actions=opts["gif_actions"],
+            model_run=model_runs[i], offline=opts["offline"], gif_actions=opts["gif_actions"],
             backend=opts["backend_kind"],
         )
 
@@ -236,6 +234,31 @@ def learn(**opts: Any) -> None:
     click.echo(f"{len(queued)} trials in {res.wall_seconds:.1f} s with {opts['jobs']} jobs", err=True)
     click.echo(str(parent))
     return None
+
+
+def _model_runs(model_run: str | None, n_trials: int) -> list[str | None]:
+    """The run each trial transfers from: one run for all, or trial i from trial-NN of a ``--trials`` run.
+
+    Why pair trials: ten trials of a transfer experiment should start from ten independent source
+    models, as the ten source trials were independent; one source for all would measure that one model.
+    """
+    if model_run is None:
+        return [None] * n_trials
+    src = Path(model_run)
+    if (src / "config.json").is_file():
+        return [model_run] * n_trials
+    if not (src / "trials.json").is_file():
+        raise UserError(f"--model {model_run}: not a learning run (no config.json) nor a --trials run")
+    if n_trials == 1:
+        raise UserError(
+            f"--model {model_run}: a --trials run; name one of its trial-NN runs, or give --trials"
+        )
+    runs = [src / f"trial-{i:02d}" for i in range(n_trials)]
+    missing = [r.name for r in runs if not (r / "config.json").is_file()]
+    if missing:
+        raise UserError(f"--model {model_run}: trial {missing[0]} is missing; "
+                        f"a --trials run pairs trial i with its trial-NN")
+    return [str(r) for r in runs]
 
 
 def _resume(opts: dict[str, Any]) -> None:

@@ -86,8 +86,8 @@ _SCHEDULE = {
     "eps_decay": "kind",
 }
 _LEARNER = ("steps", "alpha", "gamma", "plan_every", "checkpoint_every", "window", "explore", "plan",
-            "rmax_known", "rmax_reward", "ucb_c", "lcb_c", "transfer_weight", "optimism_end",
-            "optimism_patience", "gait_rate", "gait_confirm")
+            "rmax_known", "rmax_reward", "ucb_c", "lcb_c", "transfer_weight", "transfer_schedule",
+            "optimism_end", "optimism_patience", "gait_rate", "gait_confirm")
 
 
 def learner_options(fn: F) -> F:
@@ -125,6 +125,10 @@ def learner_options(fn: F) -> F:
         click.option("--transfer-weight", type=float,
                      help="with --model: a transferred observation counts as this many own tries in "
                      "the n(x,a) of the confidence bounds [1]"),
+        click.option("--transfer-schedule", type=click.Choice(["continue", "restart"]),
+                     help="with --model: the ε decay counts the transferred observations as steps taken "
+                     "(continue: a finished source starts this run at the floor), or starts anew "
+                     "[continue]"),
         click.option("--optimism-end", type=click.Choice(["decay", "plateau"]),
                      help="rmax/ucb: all-out optimism ends with the ε decay, or once the greedy rate "
                      "on the model stopped rising for --optimism-patience steps [decay]"),
@@ -159,7 +163,8 @@ def run_options(fn: F) -> F:
         click.option("--resume", "resume", type=click.Path(file_okay=False),
                      help="continue the run in RUN from its checkpoint"),
         click.option("--model", "model_run", type=click.Path(file_okay=False),
-                     help="start from RUN's transition counts (transfer)"),
+                     help="start from RUN's transition counts (transfer); a --trials RUN: trial i "
+                     "from its trial-NN"),
         click.option("--offline/--no-offline", default=True, show_default=True,
                      help="with --model: seed Q by value iteration on the transferred model"),
         click.option("--force", is_flag=True, help="replace an existing run in --out"),

@@ -44,13 +44,21 @@ class EpsilonSchedule(BaseModel):
     def in_evaluation(self, step: int) -> bool:
         return self.explore_until is not None and step >= self.explore_until
 
-    def epsilon(self, step: int) -> float:
-        """Exploration probability at step ``step`` (0-based)."""
+    def decaying(self, step: int, experience: int = 0) -> bool:
+        """Is ε still above the floor at step ``step``, ``experience`` steps taken before step 0?"""
+        return step + experience < self.decay_steps
+
+    def epsilon(self, step: int, experience: int = 0) -> float:
+        """Exploration probability at step ``step`` (0-based).
+
+        ``experience``: steps of experience the decay counts as already taken (a transfer run's
+        transferred observations); the evaluation phase still begins at the run's own ``explore_until``.
+        """
         if self.in_evaluation(step):
             return 0.0
-        if self.decay_steps == 0 or step >= self.decay_steps:
+        if not self.decaying(step, experience):
             return self.floor
-        frac = step / self.decay_steps
+        frac = (step + experience) / self.decay_steps
         if self.kind == "linear":
             return self.start + (self.floor - self.start) * frac
         if self.floor == 0.0 or self.start == 0.0:  # geometric decay to 0 is undefined; fall back to linear

@@ -178,7 +178,10 @@ class Learner:
 
     def all_out_optimism(self) -> bool:
         """Is every step optimistic now (rmax / ucb)?  Until the ε decay ends, or the plateau."""
-        return self.step_index < self.config.schedule.decay_steps and self.optimism_ended_at is None
+        return (
+            self.config.schedule.decaying(self.step_index, self.config.experience)
+            and self.optimism_ended_at is None
+        )
 
     def _check_plateau(self) -> None:
         """optimism_end=plateau: end all-out optimism once the greedy rate stopped rising.
@@ -203,7 +206,8 @@ class Learner:
         t = self.step_index
         sched = self.config.schedule
         evaluating = sched.in_evaluation(t)
-        eps = sched.epsilon(t) if self.optimism_ended_at is None or evaluating else sched.floor
+        ended = self.optimism_ended_at is not None and not evaluating
+        eps = sched.floor if ended else sched.epsilon(t, self.config.experience)
         x = self.state
         a, explored = self.choose(x, eps, evaluating)
         res: StepResult = self.backend.execute(self.actions.composite(a))

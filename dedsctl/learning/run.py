@@ -136,7 +136,11 @@ def new_run(
             run=str(transfer_from),
             source_task=src_cfg.get("task"),
             source_spec_sha256=src_cfg.get("spec", {}).get("sha256"),
+            observations=source.n_observations,
         )
+        if config.transfer_schedule == "continue":
+            # the source's observations are the system identification the decay is for
+            config = config.model_copy(update={"experience": source.n_observations})
     learner = Learner(backend, actions, task, config, model)
     cfg = {
         "kind": "learn",

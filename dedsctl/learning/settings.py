@@ -62,6 +62,15 @@ class LearnerConfig(BaseModel):
         1.0, gt=0.0, le=1.0, description="with --model: a transferred observation counts as this many of "
         "the run's own tries in n(x,a) of the confidence bounds (p̂ and r̄ keep every count)",
     )
+    transfer_schedule: Literal["continue", "restart"] = Field(
+        "continue", description="with --model: continue, the ε decay (and all-out optimism) counts the "
+        "transferred observations as steps already taken, so a source that finished its decay starts this "
+        "run at the floor, exploiting its model; restart, the decay starts anew at step 0",
+    )
+    experience: int = Field(
+        0, ge=0, description="steps the ε decay counts as taken before step 0 (set by a transfer run with "
+        "transfer_schedule=continue: the transferred observations)",
+    )
     optimism_through_decay: bool = Field(
         True, description="rmax / ucb: every step of the ε decay is optimistic (then the floor's share); "
         "False: a step is optimistic with probability ε throughout, greedy otherwise",
