@@ -205,3 +205,64 @@ def test_float_support_margins_equal_the_numpy_geometry(xs):
     want = numpy_edge_distances(p, tri)
     np.testing.assert_allclose(edge_distances(p, tri), want, rtol=1e-12, atol=1e-15)
     assert math.isclose(triangle_margin(p, list(tri)), float(np.min(want)), rel_tol=1e-12, abs_tol=1e-15)
+
+
+def test_deactivate_judges_by_the_state_the_last_terms_answered():
+    """A law that leaves something behind (Dexter's arm reference, its hand) decides at deactivate from the
+    snapshot its last terms were computed from -- not from the one the final tick produced after them."""
+    seen: dict[str, list[int]] = {"term": [], "deactivate": []}
+
+    class Law:
+        engaged = True
+
+        def jacobian(self, state, cmd):
+            return np.eye(1)
+
+        def activate(self, state, cmd):
+            pass
+
+        def term(self, state, cmd, dt):
+            seen["term"].append(state.k)
+            return TaskTerm(np.eye(1), np.zeros(1))
+
+        def converged(self, t, state, cmd):
+            return PredicateValue.CONVERGED if state.k >= 4 else PredicateValue.DESCENDING
+
+        def deactivate(self, state, cmd):
+            seen["deactivate"].append(state.k)
+
+    class World:
+        time_step, control_every, n = 0.01, 1, 0
+
+        def snapshot(self):  # each snapshot carries the tick count k: states are told apart by it
+            return SimpleNamespace(k=self.n, com=(0.0, 0.0, 0.1), tilt=0.0)
+
+        def apply_joint_references(self, q):
+            pass
+
+        def step(self, k):
+            self.n += k
+
+        def at_rest(self):
+            return False
+
+    class Body:
+        lower, upper = np.array([-1.0]), np.array([1.0])
+
+        def bind(self, c, settings):
+            return Law()
+
+        def regulate(self, state, cmd, laws):
+            pass
+
+        def fell(self, state):
+            return False
+
+        def observe(self, predicates, state):
+            return [PredicateValue.CONVERGED for _ in predicates]
+
+    rt = Runtime(World(), Body(), (("a", ("x",)),))  # type: ignore[arg-type]
+    rt.command = SimpleNamespace(q_ref=np.zeros(1))  # type: ignore[assignment]
+    out = rt.execute(SimpleNamespace(controllers=["a"]))
+    assert out.converged and seen["term"] == [0, 1, 2, 3]
+    assert seen["deactivate"] == [3]  # the snapshot the last terms answered, not the final tick's 4

@@ -122,7 +122,8 @@ class Law(ABC):
         """Called once when the composite starts (after ``engaged`` is known)."""
 
     def deactivate(self, state: WorldState, command: Command) -> None:  # noqa: B027 - optional hook
-        """Called once when the composite ends (before settling), with the state of its last tick."""
+        """Called once when the composite ends (before settling), with the state its last terms were
+        computed from (the snapshot before the final tick): the measurement the last command answered."""
 
     @abstractmethod
     def jacobian(self, state: WorldState, command: Command) -> Array:

@@ -152,6 +152,7 @@ class Runtime:
         # references have been held for conv_window: the rest of the timeout could move them by at
         # most REST_STEP per tick
         rest, quiescent = 0.0, False
+        acted = state
         while t < ex.timeout:
             terms = [law.term(state, cmd, dt) for law in laws]
             dq = prioritized_increment(terms, lam=ex.damping)
@@ -159,6 +160,7 @@ class Runtime:
             held = q_ref.size == 0 or float(np.abs(q_ref - cmd.q_ref).max()) <= REST_STEP
             cmd.q_ref = q_ref
             body.regulate(state, cmd, laws)
+            acted = state  # what the last terms were computed from: deactivate judges by it
             state = self._tick(cmd)
             steps += world.control_every
             t += dt
@@ -174,7 +176,7 @@ class Runtime:
                 quiescent = True
                 break
         for law in laws:
-            law.deactivate(state, cmd)
+            law.deactivate(acted, cmd)
         history: list[tuple[PredicateValue, ...]] = []
         n_settle = max(1, int(round(ex.settle / dt)))
         n_window = max(1, int(round(ex.observe_window / dt)))
