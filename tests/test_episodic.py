@@ -110,33 +110,34 @@ def test_q_update_by_hand():
     assert q_update(q, "X1", A, 2.0, "--", [A, B], False, 0.1, 0.8) == pytest.approx(0.2)
 
 
-def replay(episodes, alpha, gamma, stage, backward=True):
+def replay(episodes, alpha, gamma, stage, mode="backward"):
     """An independent Q-learner over the recorded transitions (the test's own implementation): each
-    episode's steps in order, then (``backward``) the same steps once more, last first."""
+    episode's steps in order, then (``backward``) the same steps once more, last first, or
+    (``experience``) every episode so far once more, oldest first, each last first."""
     q: dict[str, dict[str, float]] = {}
 
-    def update(k, st_, n):
+    def update(ep, k):
+        st_, n = ep.steps[k], len(ep.steps)
         terminal = k == n - 1 and (ep.rewarded or ep.success)
         nxt = [c.name for c in stage.supervisor.enabled(st_["next"]) if c.name in stage.actions]
         best = 0.0 if terminal else max((q.get(st_["next"], {}).get(b, 0.0) for b in nxt), default=0.0)
         old = q.setdefault(st_["state"], {}).get(st_["action"], 0.0)
         q[st_["state"]][st_["action"]] = old + alpha * (st_["reward"] + gamma * best - old)
 
-    for ep in episodes:
-        n = len(ep.steps)
-        for k, st_ in enumerate(ep.steps):
-            update(k, st_, n)
-        if backward:
-            for k in reversed(range(n)):
-                update(k, ep.steps[k], n)
+    for i, ep in enumerate(episodes):
+        for k in range(len(ep.steps)):
+            update(ep, k)
+        for old in {"backward": [ep], "experience": episodes[: i + 1]}.get(mode, []):
+            for k in reversed(range(len(old.steps))):
+                update(old, k)
     return q
 
 
-@pytest.mark.parametrize("mode", ["backward", "none"])
+@pytest.mark.parametrize("mode", ["backward", "none", "experience"])
 def test_train_matches_an_independent_replay_and_pays_the_chain(mode):
     stage = toy_stage()
     res = train(ChainWorld(), stage, EpisodicSettings(episodes=25, cap=20, replay=mode), seed=7)
-    want = replay(res.episodes, 0.1, 0.8, stage, backward=mode == "backward")
+    want = replay(res.episodes, 0.1, 0.8, stage, mode)
     for s, row in want.items():
         for a, v in row.items():
             assert res.q[s][a] == pytest.approx(v)

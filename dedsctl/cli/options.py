@@ -50,7 +50,7 @@ def seed_option(fn: F) -> F:
 
 #: dedsctl.learning.episodic.REPLAYS and EpisodicSettings().replay, spelled here so that --help imports no
 #: learning code (tests/test_startup.py; tests/test_curriculum.py checks they agree)
-REPLAY_CHOICES = ("backward", "none", "model")
+REPLAY_CHOICES = ("backward", "none", "model", "experience")
 REPLAY_DEFAULT = "backward"
 
 
@@ -59,7 +59,8 @@ def replay_option(fn: F) -> F:
     return click.option(
         "--replay", type=click.Choice(REPLAY_CHOICES), default=None,
         help="episodic robots: Q after every step is the update's fixpoint on the empirical model (model), "
-             "each episode replayed once last first (backward), or on-line only (none) "
+             "each episode replayed once last first (backward), every episode so far replayed after each "
+             "(experience), or on-line only (none) "
              f"[{REPLAY_DEFAULT}]",
     )(fn)
 

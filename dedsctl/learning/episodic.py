@@ -18,7 +18,12 @@ with r the level's MMI reward (:mod:`dedsctl.learning.mmi`) measured by the sess
 
 With ``replay: backward`` (default) each episode's transitions are updated once more when it ends, the
 last first, by the same rule and α, γ: the reward of a grasp then reaches the first action of the episode
-that earned it at once instead of one step per later visit.  Stage 2 presents a graspable object in
+that earned it at once instead of one step per later visit.  ``replay: experience`` is Lin's (1992)
+experience replay: when an episode ends, *every* episode so far is replayed, each last first, oldest
+episode first, by the same rule and α, γ -- so a transition seen in episode k is backed up 25 − k more
+times, and a value two steps from a rare reward (reach, then grab) catches up with the value of a
+one-step gamble next to it (grab repeated until the hand closes) instead of staying ~α behind it.
+Stage 2 presents a graspable object in
 about 6 of its 25 episodes (25 %), and with one-step backups alone the three-step chain SaccadeTrack,
 reach, grab had values only at its last step after them (docs/mmi.md); ``replay: none`` is plain on-line
 Q-learning; ``replay: model`` sets Q after every step to the update's fixpoint on the empirical model
@@ -56,10 +61,10 @@ from dedsctl.learning.mmi import (
 
 #: the stream of the exploration Generator (episodes' seeds use the episode's index)
 EXPLORATION_STREAM = 2**31 - 1
-#: ``replay``: after each episode its transitions are updated once more, last first (``backward``), or not
-#: (``none``), or after every step Q is the update's fixpoint on the empirical model (``model``: Dyna-Q;
-#: dedsctl/learning/episodic_model.py)
-REPLAYS = ("backward", "none", "model")
+#: ``replay``: after each episode its transitions are updated once more, last first (``backward``), or
+#: every episode so far is (``experience``: Lin's experience replay), or none is (``none``), or after every
+#: step Q is the update's fixpoint on the empirical model (``model``: Dyna-Q; episodic_model.py)
+REPLAYS = ("backward", "none", "model", "experience")
 #: ``posture``: a later stage's saccade draws from the posture model its learned programs carry
 #: (``carried``: stage 1's Pr(θ_head | u = u₀), dedsctl/learning/posture.py) or from the uniform grid
 POSTURES = ("carried", "uniform")
@@ -76,7 +81,7 @@ class EpisodicSettings:
     cap: int = 20
     catalog_scope: str = "episode"  # episode | lifetime (dedsctl.learning.mmi)
     pay_programs: bool = False  # True: a chosen program's outcome is a new entry paid to this level
-    replay: str = "backward"  # backward | none | model: how experience is backed up (module docstring)
+    replay: str = "backward"  # backward | none | model | experience: how experience is backed up (docstring)
     posture: str = "carried"  # carried | uniform: the saccade model of a stage after stage 1
 
     def __post_init__(self) -> None:
@@ -324,6 +329,7 @@ def train(
     program_outcomes: dict[str, dict[str, int]] = {}
     goal_outcomes = {"-": 0, "0": 0, "1": 0}
     planner = StageModel([b.name for b in stage.predicates]) if settings.replay == "model" else None
+    history: list[list[tuple[str, str, float, str, list[str], bool]]] = []  # every episode's transitions
     for ep in range(settings.episodes):
         ep_seed = episode_seed(seed, ep)
         presentation = session.reset(ep_seed)
@@ -388,8 +394,10 @@ def train(
             if discovered:
                 rewarded = True
                 break
-        if settings.replay == "backward":
-            for s, a, r, s2, en2, term in reversed(transitions):
+        history.append(transitions)
+        replayed = {"backward": history[-1:], "experience": history}.get(settings.replay, [])
+        for episode in replayed:
+            for s, a, r, s2, en2, term in reversed(episode):
                 q_update(q, s, a, r, s2, en2, term, settings.alpha, settings.gamma)
         final = state[stage.goal]
         goal_outcomes["-" if final == "X" else final] += 1
