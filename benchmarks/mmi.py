@@ -1,7 +1,7 @@
 """Train one Dexter stage with the MMI and print what it learned (docs/mmi.md).
 
     python benchmarks/mmi.py --stage 1 [--episodes 25] [--cap 20] [--seed 0] [--scope episode|lifetime]
-                             [--pay-programs] [--replay backward|none|experience] [--program NAME=RUN]
+                             [--pay-programs] [--replay experience|backward|none] [--program NAME=RUN]
                              [--out program.json] [--verbose]
 
 Prints per episode (achievable, actions, reward, rewarded, success, the paid events), then the wall time,
@@ -66,7 +66,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--scope", default="episode", choices=("episode", "lifetime"))
     ap.add_argument("--pay-programs", action="store_true", help="the former reading: outcomes pay")
-    ap.add_argument("--replay", default="backward", choices=("backward", "none", "experience"),
+    ap.add_argument("--replay", default="experience", choices=("experience", "backward", "none"),
                     help="episode replay")
     ap.add_argument("--program", action="append", default=[], help="NAME=RUN: a learned program replaces one")
     ap.add_argument("--out", help="write the learned program.json here")

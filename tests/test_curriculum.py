@@ -129,10 +129,13 @@ def test_a_curriculum_runs_its_stages_in_order_and_writes_the_table(stand_in, tm
     cur.run_curriculum(str(p), out, 3, 1, 1, 2, True, figures=False)  # --force replaces it
     with pytest.raises(UserError, match="not a curriculum directory"):
         cur.run_curriculum(str(p), run, 3, 1, 1, 2, True, figures=False)  # a run is not a curriculum
-    assert json.loads((run / "config.json").read_text())["learning"]["replay"] == "backward"
-    cur.run_curriculum(str(p), out, 3, 1, 1, 2, True, figures=False, replay="none")  # every stage's
+    assert json.loads((run / "config.json").read_text())["learning"]["replay"] == "experience"
+    assert json.loads((run / "config.json").read_text())["learning"]["untried_first"] is False
+    cur.run_curriculum(str(p), out, 3, 1, 1, 2, True, figures=False, replay="none",  # every stage's
+                       untried_first=True)
     assert json.loads((out / "config.json").read_text())["replay"] == "none"
     assert json.loads((run / "config.json").read_text())["learning"]["replay"] == "none"
+    assert json.loads((run / "config.json").read_text())["learning"]["untried_first"] is True
 
 
 def test_trials_go_through_the_local_executor(stand_in, tmp_path, monkeypatch):

@@ -154,7 +154,7 @@ def test_backward_replay_carries_one_episode_s_reward_to_its_first_action():
     stage = toy_stage()
     stage = replace(stage, supervisor=OnlyA(stage.supervisor))
     on = train(ChainWorld(), stage, EpisodicSettings(episodes=1, replay="none"), seed=2)
-    back = train(ChainWorld(), stage, EpisodicSettings(episodes=1), seed=2)
+    back = train(ChainWorld(), stage, EpisodicSettings(episodes=1, replay="backward"), seed=2)
     steps = [s["action"] for s in on.episodes[0].steps]
     assert steps == [s["action"] for s in back.episodes[0].steps] and steps[0] == A and steps[-1] == B
     assert on.q["XX"][A] == 0.0 and on.q["1X"][B] == pytest.approx(0.1)
@@ -281,8 +281,8 @@ def test_stuck_actions_are_those_that_leave_in_at_most_one_try_in_cap():
     assert stuck_actions([NS(steps=many)], cap=20) == {"0-": {A}}
     assert stuck_actions([NS(steps=many)], cap=5) == {"0-": {A, B}}  # 2 of 20 leave: ≤ 1/5
     livelocks = 0
-    for seed in range(40):
-        res = train(Flaky(), toy_stage(), EpisodicSettings(episodes=25), seed=seed)
+    for seed in range(40):  # replay: backward -- experience replay livelocks less often (2 of 40 seeds)
+        res = train(Flaky(), toy_stage(), EpisodicSettings(episodes=25, replay="backward"), seed=seed)
         stuck = stuck_actions(res.episodes, 20)
         assert res.greedy == greedy_policy(res.q, stuck)
         assert all(a not in stuck.get(s, set()) for s, a in res.greedy.items())
@@ -402,3 +402,72 @@ def test_model_replay_ranks_the_start_in_most_seeds():
     """Over ten seeds a at XX is tried (and then greedy) in at least eight: ε = 0.2 can miss it only if b
     came first and no exploration draw at XX picked a in 24 episodes (0.9^24 ≈ 8 %)."""
     assert sum(("XX", A) in model_run(s) for s in range(10)) >= 8
+
+
+class GambleWorld:
+    """b at the start is a gamble -- with probability ``p`` the object arrives by itself (a handed ball)
+    and b converges on it, else nothing changes (a self-loop) -- while a, then b, is a sure 2-step chain.
+    With γ = 0.8 and p = 0.15: Q*(XX, a) = 0.8 > Q*(XX, b) = 0.15 + 0.85 · 0.8 · 0.8 ≈ 0.69."""
+
+    programs: dict = {}
+
+    def __init__(self, p: float) -> None:
+        self.p = p
+
+    def reset(self, seed: int):
+        self.rng = np.random.default_rng(seed)
+        self.state = {"p_a": "X", "p_b": "X"}
+        return NS(achievable=True)
+
+    def observe(self, preds):
+        return {p.name: self.state[p.name] for p in preds}
+
+    def execute(self, action: str):
+        law, entity = action.split("(")[0], None
+        if law == "a":
+            self.state["p_a"] = "1"
+        elif self.state["p_a"] == "1" or self.rng.random() < self.p:
+            self.state["p_b"], entity = "1", "obj"
+        return {
+            "converged": True,
+            "controllers": [
+                {"controller": action, "law": law, "input": ["r"], "bound": action, "entity": entity}
+            ],
+        }
+
+
+def test_experience_replay_prefers_the_sure_chain_to_a_one_step_gamble():
+    """Stage 2's trap in miniature (seed 460 learned to wait with grab at X0- for a handed ball): replaying
+    only the last episode leaves the 2-step chain's value about α behind the gamble's direct payments in
+    some seeds; replaying every episode so far finds the better action at the start in all 20 seeds."""
+    def first_action(mode: str, seed: int) -> str:
+        settings = EpisodicSettings(episodes=25, replay=mode)
+        return train(GambleWorld(0.15), toy_stage(), settings, seed=seed).greedy["XX"]
+
+    picks = {mode: [first_action(mode, s) for s in range(20)] for mode in ("experience", "backward")}
+    assert picks["experience"] == [A] * 20
+    assert B in picks["backward"]  # the former default is allowed to fail here, and does
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_untried_first_exploits_a_state_only_after_trying_each_of_its_actions(seed):
+    """With ``untried_first`` a greedy step never picks by value while an enabled action of its state is
+    untried (ε steps stay uniform); without it the first greedy steps at XX repeat whatever paid first."""
+    stage = toy_stage()
+    res = train(ChainWorld(trap=True), stage, EpisodicSettings(episodes=25, untried_first=True), seed=seed)
+    tried: dict[str, set[str]] = {}
+    untried_steps = 0
+    for ep in res.episodes:
+        for st_ in ep.steps:
+            enabled = set(stage.enabled(st_["state"]))
+            done = tried.setdefault(st_["state"], set())
+            if st_["chosen_by"] == "greedy":
+                assert enabled <= done, (st_, done)
+            if st_["chosen_by"] == "untried":
+                assert st_["action"] not in done
+                untried_steps += 1
+            done.add(st_["action"])
+    assert untried_steps >= 1
+    assert res.greedy["XX"] == A and res.greedy["1X"] == B  # it still learns the chain
+    with pytest.raises(UserError, match="untried_first"):
+        EpisodicSettings(untried_first=1)

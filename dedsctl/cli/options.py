@@ -50,8 +50,17 @@ def seed_option(fn: F) -> F:
 
 #: dedsctl.learning.episodic.REPLAYS and EpisodicSettings().replay, spelled here so that --help imports no
 #: learning code (tests/test_startup.py; tests/test_curriculum.py checks they agree)
-REPLAY_CHOICES = ("backward", "none", "model", "experience")
-REPLAY_DEFAULT = "backward"
+REPLAY_CHOICES = ("experience", "backward", "none", "model")
+REPLAY_DEFAULT = "experience"
+
+
+def untried_first_option(fn: F) -> F:
+    """``--untried-first``: an episodic learner's greedy step tries a never-taken action first."""
+    return click.option(
+        "--untried-first/--no-untried-first", "untried_first", default=None,
+        help="episodic robots: a greedy step takes an enabled action never tried in its state before "
+             "exploiting (R-max with one visit); ε-exploration unchanged [off]",
+    )(fn)
 
 
 def replay_option(fn: F) -> F:

@@ -142,6 +142,12 @@ class CurriculumTrial:
     figures: bool = True
     eval_jobs: int = 1  # worker processes for each stage's evaluation episodes
     replay: str | None = None  # --replay: every stage's (EpisodicSettings.replay) [its default]
+    untried_first: bool | None = None  # --untried-first: every stage's (EpisodicSettings) [its default]
+
+    def learning(self) -> dict[str, Any]:
+        """The EpisodicSettings fields the command line set (the others keep their defaults)."""
+        given = {"replay": self.replay, "untried_first": self.untried_first}
+        return {k: v for k, v in given.items() if v is not None}
 
 
 def run_curriculum_trial(t: CurriculumTrial, progress: Callable[[str], None] = lambda s: None
@@ -158,7 +164,7 @@ def run_curriculum_trial(t: CurriculumTrial, progress: Callable[[str], None] = l
             robot=cur.robot, spec=st.spec, out=str(run), task=st.task, episodes=t.episodes or st.episodes,
             seed=t.seed, programs=tuple(sorted(learned.items())),
             eval_episodes=t.eval_episodes or cur.eval_episodes, figures=t.figures, eval_jobs=t.eval_jobs,
-            learning={} if t.replay is None else {"replay": t.replay},
+            learning=t.learning(),
         )
         m = run_stage(cfg, lambda s, st=st: progress(f"trial {t.index} stage {st.number} {st.name}: {s}"))
         learned[st.name] = str(run)
@@ -265,7 +271,7 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
                    force: bool, eval_episodes: int | None = None, figures: bool = True,
                    progress: Callable[[str], None] = lambda s: None,
                    on_done: Callable[[trials.TrialOutcome], None] = lambda o: None,
-                   replay: str | None = None) -> CurriculumResult:
+                   replay: str | None = None, untried_first: bool | None = None) -> CurriculumResult:
     """Claim ``out`` (a curriculum directory), run the trials, write summary.json and table.md.
 
     ``jobs`` processes: over the trials when there are several, else over one trial's evaluation
@@ -278,12 +284,14 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
         eval_jobs = jobs if n_trials == 1 else 1  # the trials' processes already use the cores
         queued = [
             CurriculumTrial(i, seed + i, str(parent / f"trial-{i:02d}") if n_trials > 1 else str(parent),
-                            str(Path(path).resolve()), episodes, eval_episodes, figures, eval_jobs, replay)
+                            str(Path(path).resolve()), episodes, eval_episodes, figures, eval_jobs, replay,
+                            untried_first)
             for i in range(n_trials)
         ]
         rundir.atomic_write_json(parent / "config.json", {
             "kind": "curriculum", "curriculum": str(Path(path).resolve()), "robot": cur.robot,
             "seed": seed, "trials": n_trials, "jobs": jobs, "episodes": episodes, "replay": replay,
+            "untried_first": untried_first,
             "eval_episodes": eval_episodes or cur.eval_episodes, "figures": figures,
             "stages": [vars(s) for s in cur.stages], "versions": rundir.versions(),
         })

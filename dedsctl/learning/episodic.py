@@ -16,17 +16,15 @@ with r the level's MMI reward (:mod:`dedsctl.learning.mmi`) measured by the sess
 * at the action cap (20 actions of its level; a time limit, so the last update bootstraps), or when the
   supervisor enables nothing at s.
 
-With ``replay: backward`` (default) each episode's transitions are updated once more when it ends, the
-last first, by the same rule and α, γ: the reward of a grasp then reaches the first action of the episode
-that earned it at once instead of one step per later visit.  ``replay: experience`` is Lin's (1992)
-experience replay: when an episode ends, *every* episode so far is replayed, each last first, oldest
-episode first, by the same rule and α, γ -- so a transition seen in episode k is backed up 25 − k more
-times, and a value two steps from a rare reward (reach, then grab) catches up with the value of a
-one-step gamble next to it (grab repeated until the hand closes) instead of staying ~α behind it.
-Stage 2 presents a graspable object in
-about 6 of its 25 episodes (25 %), and with one-step backups alone the three-step chain SaccadeTrack,
-reach, grab had values only at its last step after them (docs/mmi.md); ``replay: none`` is plain on-line
-Q-learning; ``replay: model`` sets Q after every step to the update's fixpoint on the empirical model
+With ``replay: experience`` (default) -- Lin's (1992) experience replay -- every episode so far is
+updated once more when an episode ends, each last first, the oldest first, by the same rule and α, γ: a
+transition seen in episode k is backed up 25 − k more times.  The reward of a grasp then reaches the first
+action of the episode that earned it at once, and a value two steps from a rare reward (reach, then grab)
+catches up with a one-step gamble beside it (grab, repeated until a handed ball arrives) instead of staying
+about α behind it: stage 2 presents a graspable object in about 6 of its 25 episodes (25 %).  ``replay:
+backward`` replays only the episode just ended (the former default; docs/results.md compares them);
+``replay: none`` is plain on-line Q-learning, where a reward moves back one step per later visit;
+``replay: model`` sets Q after every step to the update's fixpoint on the empirical model
 (:mod:`dedsctl.learning.episodic_model`), which the partly hidden state defeats in stage 2 (docs/mmi.md).
 The paper says Q-learning and its numbers, not how often experience is backed up.  The frozen greedy
 policy passes over actions that would hold it in their state for its whole cap (:func:`stuck_actions`).
@@ -64,7 +62,7 @@ EXPLORATION_STREAM = 2**31 - 1
 #: ``replay``: after each episode its transitions are updated once more, last first (``backward``), or
 #: every episode so far is (``experience``: Lin's experience replay), or none is (``none``), or after every
 #: step Q is the update's fixpoint on the empirical model (``model``: Dyna-Q; episodic_model.py)
-REPLAYS = ("backward", "none", "model", "experience")
+REPLAYS = ("experience", "backward", "none", "model")
 #: ``posture``: a later stage's saccade draws from the posture model its learned programs carry
 #: (``carried``: stage 1's Pr(θ_head | u = u₀), dedsctl/learning/posture.py) or from the uniform grid
 POSTURES = ("carried", "uniform")
@@ -81,8 +79,9 @@ class EpisodicSettings:
     cap: int = 20
     catalog_scope: str = "episode"  # episode | lifetime (dedsctl.learning.mmi)
     pay_programs: bool = False  # True: a chosen program's outcome is a new entry paid to this level
-    replay: str = "backward"  # backward | none | model | experience: how experience is backed up (docstring)
+    replay: str = "experience"  # experience | backward | none | model (module docstring)
     posture: str = "carried"  # carried | uniform: the saccade model of a stage after stage 1
+    untried_first: bool = False  # a greedy step tries an enabled action never taken in s first (choose())
 
     def __post_init__(self) -> None:
         for name in ("alpha", "gamma", "epsilon"):
@@ -98,6 +97,8 @@ class EpisodicSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise UserError(f"{name} must be a positive integer, not {v!r}")
+        if not isinstance(self.untried_first, bool):
+            raise UserError(f"untried_first must be true or false, not {self.untried_first!r}")
         if self.replay not in REPLAYS:
             raise UserError(f"replay is one of {', '.join(REPLAYS)}, not {self.replay!r}")
         if self.posture not in POSTURES:
@@ -270,14 +271,22 @@ def stuck_actions(episodes: list[EpisodeRecord], cap: int) -> dict[str, set[str]
 
 
 def choose(
-    q: dict[str, dict[str, float]], code: str, enabled: list[str], epsilon: float, rng: np.random.Generator
+    q: dict[str, dict[str, float]], code: str, enabled: list[str], epsilon: float, rng: np.random.Generator,
+    untried: set[str] | None = None,
 ) -> tuple[str, str]:
-    """ε-greedy over ``enabled`` (uniform with probability ε, else greedy with uniform tie-breaking)."""
+    """ε-greedy over ``enabled`` (uniform with probability ε, else greedy with uniform tie-breaking).
+
+    ``untried`` (``untried_first``): the enabled actions never taken in ``code``; a greedy step takes one
+    of them, uniformly, before it exploits -- an untried pair read as worth more than any tried one (R-max
+    with one visit), so a rarely seen state has each of its actions tried once, not left at Q = 0."""
     row = q.setdefault(code, {})
     for a in enabled:
         row.setdefault(a, 0.0)
     if rng.random() < epsilon:
         return enabled[int(rng.integers(len(enabled)))], "explore"
+    fresh = [a for a in enabled if untried is not None and a in untried]
+    if fresh:
+        return fresh[int(rng.integers(len(fresh)))], "untried"
     best = max(row[a] for a in enabled)
     ties = [a for a in enabled if row[a] == best]
     return ties[int(rng.integers(len(ties)))], "greedy"
@@ -330,6 +339,7 @@ def train(
     goal_outcomes = {"-": 0, "0": 0, "1": 0}
     planner = StageModel([b.name for b in stage.predicates]) if settings.replay == "model" else None
     history: list[list[tuple[str, str, float, str, list[str], bool]]] = []  # every episode's transitions
+    tried: set[tuple[str, str]] = set()  # (s, a) taken so far (untried_first)
     for ep in range(settings.episodes):
         ep_seed = episode_seed(seed, ep)
         presentation = session.reset(ep_seed)
@@ -343,7 +353,9 @@ def train(
             enabled = stage.enabled(code)
             if not enabled:
                 break
-            action, chosen_by = choose(q, code, enabled, settings.epsilon, rng)
+            fresh = {a for a in enabled if (code, a) not in tried} if settings.untried_first else None
+            action, chosen_by = choose(q, code, enabled, settings.epsilon, rng, fresh)
+            tried.add((code, action))
             result = session.execute(action)
             nxt = session.observe(stage.predicates)
             code2 = stage.code(nxt)
