@@ -284,7 +284,7 @@ def choose(
         row.setdefault(a, 0.0)
     if rng.random() < epsilon:
         return enabled[int(rng.integers(len(enabled)))], "explore"
-    fresh = [a for a in enabled if untried is not None and a in untried]
+    fresh = [a for a in enabled if a in untried] if untried else []  # in the supervisor's order: seeded
     if fresh:
         return fresh[int(rng.integers(len(fresh)))], "untried"
     best = max(row[a] for a in enabled)
