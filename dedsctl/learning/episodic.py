@@ -82,6 +82,7 @@ class EpisodicSettings:
     replay: str = "experience"  # experience | backward | none | model (module docstring)
     posture: str = "carried"  # carried | uniform: the saccade model of a stage after stage 1
     untried_first: bool = False  # a greedy step tries an enabled action never taken in s first (choose())
+    untried_goal: bool = True  # ... only where the goal predicate reads 0 (its stimulus is there; choose())
 
     def __post_init__(self) -> None:
         for name in ("alpha", "gamma", "epsilon"):
@@ -97,8 +98,9 @@ class EpisodicSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise UserError(f"{name} must be a positive integer, not {v!r}")
-        if not isinstance(self.untried_first, bool):
-            raise UserError(f"untried_first must be true or false, not {self.untried_first!r}")
+        for name in ("untried_first", "untried_goal"):
+            if not isinstance(getattr(self, name), bool):
+                raise UserError(f"{name} must be true or false, not {getattr(self, name)!r}")
         if self.replay not in REPLAYS:
             raise UserError(f"replay is one of {', '.join(REPLAYS)}, not {self.replay!r}")
         if self.posture not in POSTURES:
@@ -353,7 +355,8 @@ def train(
             enabled = stage.enabled(code)
             if not enabled:
                 break
-            fresh = {a for a in enabled if (code, a) not in tried} if settings.untried_first else None
+            untried = settings.untried_first or (settings.untried_goal and state[stage.goal] == "0")
+            fresh = {a for a in enabled if (code, a) not in tried} if untried else None
             action, chosen_by = choose(q, code, enabled, settings.epsilon, rng, fresh)
             tried.add((code, action))
             result = session.execute(action)
