@@ -97,6 +97,7 @@ def test_the_replay_option_offers_what_the_learner_knows():
          "dedsctl curriculum"),
         (["--robot", "quadruped", "--episodes", "3"], "for episodic robots"),
         (["--robot", "quadruped", "--replay", "model"], "for episodic robots"),
+        (["--robot", "quadruped", "--no-untried-goal"], "for episodic robots"),
     ],
 )
 def test_learn_refuses_what_a_robot_cannot_supply_in_one_line(args, message, tmp_path):
@@ -131,11 +132,14 @@ def test_a_curriculum_runs_its_stages_in_order_and_writes_the_table(stand_in, tm
         cur.run_curriculum(str(p), run, 3, 1, 1, 2, True, figures=False)  # a run is not a curriculum
     assert json.loads((run / "config.json").read_text())["learning"]["replay"] == "experience"
     assert json.loads((run / "config.json").read_text())["learning"]["untried_first"] is False
+    assert json.loads((run / "config.json").read_text())["learning"]["untried_goal"] is True
     cur.run_curriculum(str(p), out, 3, 1, 1, 2, True, figures=False, replay="none",  # every stage's
-                       untried_first=True)
+                       untried_first=True, untried_goal=False)
     assert json.loads((out / "config.json").read_text())["replay"] == "none"
     assert json.loads((run / "config.json").read_text())["learning"]["replay"] == "none"
     assert json.loads((run / "config.json").read_text())["learning"]["untried_first"] is True
+    assert json.loads((run / "config.json").read_text())["learning"]["untried_goal"] is False
+    assert json.loads((out / "config.json").read_text())["untried_goal"] is False
 
 
 def test_trials_go_through_the_local_executor(stand_in, tmp_path, monkeypatch):

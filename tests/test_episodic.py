@@ -303,6 +303,7 @@ def test_stuck_actions_are_those_that_leave_in_at_most_one_try_in_cap():
         {"cap": 2.5},
         {"catalog_scope": "forever"},
         {"replay": "twice"},
+        {"untried_goal": "yes"},
     ],
 )
 def test_settings_are_checked(kw):
@@ -471,3 +472,51 @@ def test_untried_first_exploits_a_state_only_after_trying_each_of_its_actions(se
     assert res.greedy["XX"] == A and res.greedy["1X"] == B  # it still learns the chain
     with pytest.raises(UserError, match="untried_first"):
         EpisodicSettings(untried_first=1)
+
+
+class InViewWorld(ChainWorld):
+    """a (indirect) brings the stimulus into view half the time: the goal p_b then reads 0 (``10``), and b
+    converges on it from there; otherwise a leaves ``1-``.  b elsewhere finds nothing (−).  Stage 1's rare
+    state ``10`` in miniature: the goal descends there and one action earns the reward."""
+
+    def reset(self, seed: int):
+        self.rng = np.random.default_rng(seed)
+        return super().reset(seed)
+
+    def execute(self, action: str):
+        law, entity = action.split("(")[0], None
+        if law == "a":
+            self.state["p_a"] = "1"
+            self.state["p_b"] = "0" if self.rng.random() < 0.5 else "-"
+        elif self.state["p_b"] == "0":
+            self.state["p_b"], entity = "1", "obj"
+        else:
+            self.state["p_b"] = "-"
+        return {"converged": True,
+                "controllers": [{"controller": action, "law": law, "input": ["r"], "bound": action,
+                                 "entity": entity}]}
+
+
+def test_untried_goal_tries_each_action_once_only_where_the_goal_reads_0():
+    """With ``untried_goal`` (the default) a greedy step in a state whose goal predicate reads 0 takes an
+    action never tried there while one is left, and nowhere else does; switched off, no step is chosen so.
+    (An ε step may try an action first: some seeds need no untried step, so they are counted over five.)"""
+    stage = toy_stage()
+    untried_steps = 0
+    for seed in range(5):
+        res = train(InViewWorld(), stage, EpisodicSettings(episodes=25), seed=seed)
+        tried: dict[str, set[str]] = {}
+        for ep in res.episodes:
+            for st_ in ep.steps:
+                code, done = st_["state"], tried.setdefault(st_["state"], set())
+                if code[1] == "0":
+                    if st_["chosen_by"] == "greedy":
+                        assert set(stage.enabled(code)) <= done, (seed, st_, done)
+                    untried_steps += st_["chosen_by"] == "untried"
+                else:
+                    assert st_["chosen_by"] != "untried", (seed, st_)
+                done.add(st_["action"])
+        assert res.greedy["10"] == B
+        off = train(InViewWorld(), stage, EpisodicSettings(episodes=25, untried_goal=False), seed=seed)
+        assert all(st_["chosen_by"] != "untried" for ep in off.episodes for st_ in ep.steps)
+    assert untried_steps >= 1

@@ -15,7 +15,13 @@ from typing import Any
 import click
 
 from dedsctl.cli import main
-from dedsctl.cli.options import json_option, replay_option, seed_option, untried_first_option
+from dedsctl.cli.options import (
+    json_option,
+    replay_option,
+    seed_option,
+    untried_first_option,
+    untried_goal_option,
+)
 from dedsctl.errors import UserError
 
 
@@ -45,6 +51,7 @@ def usable_cpus() -> int:
 @click.option("--quiet", "-q", is_flag=True, help="no progress lines")
 @replay_option
 @untried_first_option
+@untried_goal_option
 @json_option("print the summary as one JSON object instead of the table")
 def curriculum(**opts: Any) -> None:
     """Run a curriculum's stages in order (robots/dexter/curriculum.yaml); print the table."""
@@ -69,7 +76,7 @@ def curriculum(**opts: Any) -> None:
     res = run_curriculum(opts["curriculum_file"], opts["out"], opts["seed"], opts["trials"], opts["jobs"],
                          opts["episodes"], opts["force"], opts["eval_episodes"], opts["figures"],
                          progress, on_done, replay=opts["replay"],
-                         untried_first=opts["untried_first"])
+                         untried_first=opts["untried_first"], untried_goal=opts["untried_goal"])
     if opts["as_json"]:
         click.echo(json.dumps({"run": str(res.parent), "aggregate": res.aggregate,
                                "wall_seconds": res.wall_seconds}))

@@ -36,6 +36,7 @@ from dedsctl.cli.options import (
     seed_option,
     trial_options,
     untried_first_option,
+    untried_goal_option,
 )
 from dedsctl.errors import UserError
 
@@ -138,6 +139,7 @@ def _report(out: Path, summary: dict[str, Any], as_json: bool) -> None:
               help="episodic robots: achievable evaluation episodes per policy")
 @replay_option
 @untried_first_option
+@untried_goal_option
 def learn(**opts: Any) -> None:
     """Learn a task (default turn-ccw) on-line inside the DEDS supervisor; print the run directory."""
     from dedsctl.learning import get_task, trials
@@ -151,9 +153,10 @@ def learn(**opts: Any) -> None:
 
         if is_episodic(opts["robot"]) or opts["task_name"] == "mmi":
             return _learn_stage(opts)
-    if opts["episodes"] or opts["programs"] or opts["replay"] or opts["untried_first"] is not None:
-        raise UserError("--episodes, --program, --replay and --untried-first are for episodic robots "
-                        "(dexter)")
+    if (opts["episodes"] or opts["programs"] or opts["replay"] or opts["untried_first"] is not None
+            or opts["untried_goal"] is not None):
+        raise UserError("--episodes, --program, --replay, --untried-first and --untried-goal are for "
+                        "episodic robots (dexter)")
     if opts["resume"]:
         return _resume(opts)
     if not opts["robot"]:
@@ -313,7 +316,8 @@ def _learn_stage(opts: dict[str, Any]) -> None:
     out = Path(opts["out"]) if opts["out"] else default_run_dir(Path(opts["runs_dir"]), "dexter", task,
                                                                opts["seed"])
     check_claim(out, "run", opts["force"])  # refuse before the simulator starts
-    learning = {k: opts[k] for k in ("alpha", "gamma", "replay", "untried_first") if opts.get(k) is not None}
+    keys = ("alpha", "gamma", "replay", "untried_first", "untried_goal")
+    learning = {k: opts[k] for k in keys if opts.get(k) is not None}
     cfg = StageConfig(robot=robot, spec=str(opts["spec"]), out=str(out), task=task,
                       episodes=opts["episodes"] or 25, seed=opts["seed"], programs=tuple(programs),
                       eval_episodes=opts["eval_episodes"], force=opts["force"],

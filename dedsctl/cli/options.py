@@ -63,6 +63,15 @@ def untried_first_option(fn: F) -> F:
     )(fn)
 
 
+def untried_goal_option(fn: F) -> F:
+    """``--untried-goal``: the same, only in states where the stage's goal predicate reads 0."""
+    return click.option(
+        "--untried-goal/--no-untried-goal", "untried_goal", default=None,
+        help="episodic robots: where the goal predicate reads 0 (its stimulus is there, not yet "
+             "converged) a greedy step tries each enabled action once before exploiting [on]",
+    )(fn)
+
+
 def replay_option(fn: F) -> F:
     """``--replay``: how an episodic learner backs its experience up (dedsctl/learning/episodic.py)."""
     return click.option(

@@ -143,10 +143,12 @@ class CurriculumTrial:
     eval_jobs: int = 1  # worker processes for each stage's evaluation episodes
     replay: str | None = None  # --replay: every stage's (EpisodicSettings.replay) [its default]
     untried_first: bool | None = None  # --untried-first: every stage's (EpisodicSettings) [its default]
+    untried_goal: bool | None = None  # --untried-goal: every stage's (EpisodicSettings) [its default]
 
     def learning(self) -> dict[str, Any]:
         """The EpisodicSettings fields the command line set (the others keep their defaults)."""
-        given = {"replay": self.replay, "untried_first": self.untried_first}
+        given = {"replay": self.replay, "untried_first": self.untried_first,
+                 "untried_goal": self.untried_goal}
         return {k: v for k, v in given.items() if v is not None}
 
 
@@ -271,7 +273,8 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
                    force: bool, eval_episodes: int | None = None, figures: bool = True,
                    progress: Callable[[str], None] = lambda s: None,
                    on_done: Callable[[trials.TrialOutcome], None] = lambda o: None,
-                   replay: str | None = None, untried_first: bool | None = None) -> CurriculumResult:
+                   replay: str | None = None, untried_first: bool | None = None,
+                   untried_goal: bool | None = None) -> CurriculumResult:
     """Claim ``out`` (a curriculum directory), run the trials, write summary.json and table.md.
 
     ``jobs`` processes: over the trials when there are several, else over one trial's evaluation
@@ -285,13 +288,13 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
         queued = [
             CurriculumTrial(i, seed + i, str(parent / f"trial-{i:02d}") if n_trials > 1 else str(parent),
                             str(Path(path).resolve()), episodes, eval_episodes, figures, eval_jobs, replay,
-                            untried_first)
+                            untried_first, untried_goal)
             for i in range(n_trials)
         ]
         rundir.atomic_write_json(parent / "config.json", {
             "kind": "curriculum", "curriculum": str(Path(path).resolve()), "robot": cur.robot,
             "seed": seed, "trials": n_trials, "jobs": jobs, "episodes": episodes, "replay": replay,
-            "untried_first": untried_first,
+            "untried_first": untried_first, "untried_goal": untried_goal,
             "eval_episodes": eval_episodes or cur.eval_episodes, "figures": figures,
             "stages": [vars(s) for s in cur.stages], "versions": rundir.versions(),
         })

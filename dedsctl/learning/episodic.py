@@ -29,6 +29,15 @@ backward`` replays only the episode just ended (the former default; docs/results
 The paper says Q-learning and its numbers, not how often experience is backed up.  The frozen greedy
 policy passes over actions that would hold it in their state for its whole cap (:func:`stuck_actions`).
 
+``untried_goal`` (default on): in a state where the goal predicate reads 0 -- the goal law has its
+stimulus and descends, so the level's reward is one action away -- a greedy step first takes an enabled
+action never taken in that state (R-max with one visit, there only).  Such states are the rare ones: stage
+1 reaches ``10`` (the cue in view after a saccade) in about two of its 25 episodes, and without this the
+frozen policy kept whichever action was tried there first (seeds 465, 466: ``track ◁ saccade``, which
+lets the saccade hold the head, and never ``track``).  ``untried_first`` does the same in every state;
+it also helped stage 1 but spent stage 2's few presentations trying reach and grab where nothing is
+graspable (docs/results.md), which states with a descending goal are not.
+
 A program used as an action counts as one action of this level whatever it does inside (Fig. 1).
 A safety violation is the project's one rule for Dexter (it cannot fall): a next state the supervisor
 does not contain; it is counted, and the episode then ends because nothing is enabled there.
@@ -278,7 +287,8 @@ def choose(
 ) -> tuple[str, str]:
     """ε-greedy over ``enabled`` (uniform with probability ε, else greedy with uniform tie-breaking).
 
-    ``untried`` (``untried_first``): the enabled actions never taken in ``code``; a greedy step takes one
+    ``untried`` (``untried_first``, or ``untried_goal`` where the goal reads 0; train() decides): the
+    enabled actions never taken in ``code``; a greedy step takes one
     of them, uniformly, before it exploits -- an untried pair read as worth more than any tried one (R-max
     with one visit), so a rarely seen state has each of its actions tried once, not left at Q = 0."""
     row = q.setdefault(code, {})
