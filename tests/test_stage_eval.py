@@ -76,6 +76,49 @@ def test_an_unseen_state_takes_the_counted_fallback_and_a_bad_policy_fails():
     assert out["greedy_eval"]["fallbacks"] >= 4  # every first state unseen
 
 
+def play_as_program(policy, seeds, cap, goal="p_track"):
+    """Independently of episode_eval: play each seed again as programfile's program runs -- stop where the
+    policy has no action, and after an action that left the state unchanged."""
+    session, preds = FakeSession(), toy_stage().program.state
+    successes = actions = 0
+    for seed in seeds:
+        session.reset(seed)
+        state = session.observe(preds)
+        n = 0
+        while n < cap and state[goal] != "1":
+            action = policy.get("".join(state[b.name] for b in preds))
+            if action is None:
+                break
+            session.execute(action)
+            n += 1
+            nxt = session.observe(preds)
+            unchanged, state = nxt == state, nxt
+            if unchanged:
+                break
+        successes += state[goal] == "1"
+        actions += n
+    return successes / len(seeds), actions / len(seeds)
+
+
+@pytest.mark.parametrize(
+    "greedy",
+    [{"XX": SACCADE, "1X": SACCADE}, {"XX": SACCADE}, {"XX": SACCADE, "1X": TRACK}, {}, {"XX": TRACK}],
+)
+def test_program_eval_is_the_frozen_program_played_again(greedy):
+    """``program_eval`` (read off the greedy episodes' prefixes) equals playing the frozen program anew; a
+    policy that repeats an action its state does not leave, or has a hole, does worse as a program than
+    under the evaluation's repeat-and-fallback chooser, never better."""
+    out = ev.evaluate_stage(FakeSession(), toy_stage(), greedy, None, 1, ev.EvalSettings(episodes=4))
+    seeds, _ = ev.achievable_seeds(FakeSession(), ev.eval_seeds(1), 4, 2000)
+    prog = out["program_eval"]
+    assert (prog["success_rate"], prog["mean_actions"]) == play_as_program(greedy, seeds, 4)
+    assert prog["success_rate"] <= out["greedy_eval"]["success_rate"]
+    if greedy == {"XX": SACCADE, "1X": SACCADE}:  # the second saccade leaves 1X as it was: stop
+        assert prog["stopped_unchanged"] == 4 and prog["mean_actions"] == 2.0
+    if greedy == {"XX": SACCADE}:  # no action at 1X: the program stops where the evaluation falls back
+        assert prog["stopped_without_action"] == 4 and prog["success_rate"] == 0.0
+
+
 @pytest.mark.parametrize("greedy", [{"XX": TRACK}, {"XX": SACCADE, "1X": TRACK}, {}])
 def test_sharing_reference_episodes_changes_no_figure(greedy):
     def run(share: bool) -> dict:

@@ -181,6 +181,8 @@ def table_row(m: dict[str, Any], st: CurriculumStage) -> dict[str, Any]:
         row[f"{k}_success"] = ev["success_rate"]
         row[f"{k}_actions"] = ev["mean_actions"]
     row["greedy_fallbacks"] = m["greedy_eval"].get("fallbacks")
+    prog = m.get("program_eval") or {}  # the frozen program as the next stage runs it
+    row["program_success"], row["program_actions"] = prog.get("success_rate"), prog.get("mean_actions")
     row["policy_chain"] = " → ".join(f"{c['state']}:{short_action(c['action'])}" for c in m["policy_chain"])
     row["rewarded_episodes"] = m["rewarded_episodes"]
     row["safety_violations"] = m["safety_violations"]
@@ -209,7 +211,7 @@ def run_local(t: CurriculumTrial) -> trials.TrialOutcome:
 
 # ----------------------------------------------------------------------------- many trials, the table
 FIGURES = ("greedy_success", "greedy_actions", "reference_success", "reference_actions",
-           "random_success", "random_actions")
+           "random_success", "random_actions", "program_success", "program_actions")
 
 
 def aggregate(outcomes: Sequence[trials.TrialOutcome], cur: Curriculum) -> list[dict[str, Any]]:
@@ -232,7 +234,7 @@ def aggregate(outcomes: Sequence[trials.TrialOutcome], cur: Curriculum) -> list[
 def table(outcomes: Sequence[trials.TrialOutcome], agg: Sequence[dict[str, Any]]) -> str:
     """A Markdown table: stages × trials, then each stage's mean ± std."""
     head = ("stage", "trial", "greedy succ.", "greedy act.", "ref. succ.", "ref. act.", "random succ.",
-            "random act.", "greedy chain")
+            "random act.", "program succ.", "program act.", "greedy chain")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
 
     def f(v: Any, fmt: str) -> str:
@@ -247,7 +249,8 @@ def table(outcomes: Sequence[trials.TrialOutcome], agg: Sequence[dict[str, Any]]
                 f"| {r['stage']} {r['name']} | {o.index} | {f(r['greedy_success'], '{:.2f}')} | "
                 f"{f(r['greedy_actions'], '{:.2f}')} | {f(r['reference_success'], '{:.2f}')} | "
                 f"{f(r['reference_actions'], '{:.2f}')} | {f(r['random_success'], '{:.2f}')} | "
-                f"{f(r['random_actions'], '{:.2f}')} | {r['policy_chain']} |"
+                f"{f(r['random_actions'], '{:.2f}')} | {f(r.get('program_success'), '{:.2f}')} | "
+                f"{f(r.get('program_actions'), '{:.2f}')} | {r['policy_chain']} |"
             )
     for a in agg:
         cells = [f"**{a['stage']} {a['name']}**", f"mean ± std ({a['trials']})"]

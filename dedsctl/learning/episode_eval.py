@@ -259,6 +259,49 @@ def reference_repeats(ctx: EvalContext, greedy: EpisodeResult) -> bool:
     return not greedy.ended_by_chooser or choice(greedy.final) is None
 
 
+def as_program(
+    results: Sequence[EpisodeResult], policy: Mapping[str, str], goal_index: int
+) -> dict[str, Any]:
+    """``program_eval``: the greedy episodes as the frozen program (program.json) plays them later.
+
+    Why: evaluation's greedy chooser takes a counted uniform fallback where the policy has no action, and
+    repeats an action that left its state unchanged, while the program a later stage runs stops at both
+    (dedsctl/learning/programfile.py, ``stop_unchanged``).  The two play the same episode, seed and actions
+    up to the first such point, so the program's episode is the greedy one's prefix: it ends at the goal,
+    at a state without a policy action (or whose action the greedy chooser could not take), or after an
+    action that left the state as it was.  No episode is played again."""
+    successes = actions = holes = unchanged = 0
+    for r in results:
+        states = [s for s, _ in r.trace] + [r.final]
+        n, ok = 0, False
+        for i, (code, action) in enumerate(r.trace):
+            if policy.get(code) != action:
+                holes += 1
+                break
+            n += 1
+            if states[i + 1][goal_index] == "1":
+                ok = True
+                break
+            if states[i + 1] == code:
+                unchanged += 1
+                break
+        else:
+            ok = bool(r.success)  # no step, or the greedy episode's own end (its cap)
+        successes += ok
+        actions += n
+    k = len(results)
+    return {
+        "episodes": k,
+        "success_rate": round(successes / k, 4) if k else None,
+        "mean_actions": round(actions / k, 3) if k else None,
+        "successes": successes,
+        "stopped_without_action": holes,
+        "stopped_unchanged": unchanged,
+        "from": "the greedy episodes' prefixes: the program stops where the policy has no action and after "
+                "an action that left its state unchanged",
+    }
+
+
 def summarise(results: Sequence[EpisodeResult]) -> dict[str, Any]:
     n = len(results)
     successes = sum(r.success for r in results)
@@ -308,6 +351,7 @@ class PendingEvaluation:
     drawn: int
     jobs: int
     t0: float
+    goal_index: int = 0  # the goal predicate's place in the stage's state code (program_eval)
 
     def start_fixed(self) -> bool:
         """Play the reference and random episodes now, beside whatever else runs (False: cannot here)."""
@@ -323,6 +367,8 @@ class PendingEvaluation:
             mine = sorted((r for r in results if r.policy == policy), key=lambda r: r.k)
             out[f"{policy}_eval"] = summarise(mine)
         out["greedy_eval"]["fallbacks"] = sum(r.fallbacks for r in results if r.policy == "greedy")
+        greedy_results = sorted((r for r in results if r.policy == "greedy"), key=lambda r: r.k)
+        out["program_eval"] = as_program(greedy_results, greedy, self.goal_index)
         out["greedy_eval"]["fallback"] = FALLBACK
         out["reference_eval"]["shared_with_greedy"] = sum(
             r.shared for r in results if r.policy == "reference"
@@ -364,4 +410,4 @@ def start_evaluation(
     ctx = EvalContext(stage, {}, enabled, run_seed, cap, is_unsafe)
     share = (lambda g: reference_repeats(ctx, g)) if settings.share_reference else (lambda g: False)
     runner = episode_pool.EpisodeRunner(session, ctx, seeds, share, jobs, opener)
-    return PendingEvaluation(runner, seeds, drawn, jobs, t0)
+    return PendingEvaluation(runner, seeds, drawn, jobs, t0, names.index(prog.goal))

@@ -9,7 +9,7 @@ lock, ``--force`` replaces only a marked run, atomic writes) holds:
 * ``episodes.jsonl`` one line per training episode (rewritten atomically after each);
 * ``program.json``  the frozen greedy policy as a program (:mod:`dedsctl.learning.programfile`);
 * ``metrics.json``  ``stage``, ``program``, ``episodes``, ``rewarded_episodes``, ``mmi_rewards``,
-  ``safety_violations``, ``greedy_eval``, ``reference_eval``, ``random_eval`` (see
+  ``safety_violations``, ``greedy_eval``, ``reference_eval``, ``random_eval``, ``program_eval`` (see
   :mod:`dedsctl.learning.episode_eval`), ``policy``, ``policy_chain``, ``program_outcomes`` and, in
   stage 1, ``posture`` (Pr(θ_head | u = u₀), :mod:`dedsctl.learning.posture`);
 * the figures of :mod:`dedsctl.learning.episode_figures`.
