@@ -9,7 +9,9 @@ drawn is recorded):
   stated fallback -- uniform over the actions the supervisor enables there, from the evaluation's
   own seeded generator -- and every such choice is counted (``fallbacks``);
 * ``reference``: the paper's program of the stage from ``robots/dexter/programs.yaml``;
-* ``random``: uniform over the enabled actions, seeded.
+* ``random``: uniform over the enabled actions, seeded;
+* ``program_eval``: the greedy episodes as the frozen program plays them in a later stage
+  (:func:`as_program`: it stops where the greedy chooser falls back or repeats an unchanged state).
 
 Each gives ``{episodes, success_rate, mean_actions}`` plus the counts behind them (successes,
 safety violations, reaches to the distractor, fallbacks).  The episodes are played by the one
