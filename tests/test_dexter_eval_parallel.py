@@ -89,7 +89,7 @@ def test_parallel_evaluation_gives_the_serial_figures():
         for v in out.values():
             assert v["jobs"] == jobs
             for k in ("wall_seconds", "eval_wall_seconds", "jobs"):
-                v.pop(k)
+                v.pop(k, None)  # program_eval plays no episode of its own: it has no wall_seconds
         return out
 
     try:
