@@ -364,13 +364,10 @@ class PendingEvaluation:
 
     def finish(self, greedy: Mapping[str, str]) -> dict[str, dict[str, Any]]:
         results = self.runner.finish(dict(greedy))
-        out = {}
-        for policy in POLICIES:
-            mine = sorted((r for r in results if r.policy == policy), key=lambda r: r.k)
-            out[f"{policy}_eval"] = summarise(mine)
-        out["greedy_eval"]["fallbacks"] = sum(r.fallbacks for r in results if r.policy == "greedy")
-        greedy_results = sorted((r for r in results if r.policy == "greedy"), key=lambda r: r.k)
-        out["program_eval"] = as_program(greedy_results, greedy, self.goal_index)
+        played = {p: sorted((r for r in results if r.policy == p), key=lambda r: r.k) for p in POLICIES}
+        out = {f"{p}_eval": summarise(played[p]) for p in POLICIES}
+        out["greedy_eval"]["fallbacks"] = sum(r.fallbacks for r in played["greedy"])
+        out["program_eval"] = as_program(played["greedy"], greedy, self.goal_index)
         out["greedy_eval"]["fallback"] = FALLBACK
         out["reference_eval"]["shared_with_greedy"] = sum(
             r.shared for r in results if r.policy == "reference"
