@@ -239,12 +239,15 @@ def test_greedy_policy_breaks_ties_by_row_order_and_has_no_action_where_the_valu
 
 
 def test_the_frozen_policy_passes_over_a_stuck_action():
-    """b at X- kept the value it bootstrapped from itself; it never left X-, so the program takes a; where
-    only never-leaving actions have value the state has no policy (a fallback, not a livelock)."""
-    q = {"X-": {A: 0.3, B: 0.5}, "1-": {A: 0.0, B: 0.4}, "10": {A: 0.2, B: 0.6}}
-    stays = {"X-": {B}, "1-": {B}}
-    assert greedy_policy(q, stays) == {"X-": A, "10": B}
-    assert greedy_policy(q) == {"X-": B, "1-": B, "10": B}
+    """b at X- kept the value it bootstrapped from itself; it never left X-, so the program takes a.  Where
+    only stuck actions have value (1-, 0-) the argmax stays: "stuck" is counted over episodes the state
+    code cannot tell apart, and an empty row would stop the program where its reward may still be one
+    action away.  A stuck action of value is not traded for an unstuck one of value 0 (0-)."""
+    q = {"X-": {A: 0.3, B: 0.5}, "1-": {A: 0.1, B: 0.4}, "10": {A: 0.2, B: 0.6}, "0-": {A: 0.0, B: 0.2},
+         "11": {A: 0.0, B: 0.0}}
+    stays = {"X-": {B}, "1-": {A, B}, "0-": {B}, "11": {A}}
+    assert greedy_policy(q, stays) == {"X-": A, "1-": B, "10": B, "0-": B}
+    assert greedy_policy(q) == {"X-": B, "1-": B, "10": B, "0-": B}
 
 
 class Flaky(ChainWorld):
@@ -285,11 +288,14 @@ def test_stuck_actions_are_those_that_leave_in_at_most_one_try_in_cap():
         res = train(Flaky(), toy_stage(), EpisodicSettings(episodes=25, replay="backward"), seed=seed)
         stuck = stuck_actions(res.episodes, 20)
         assert res.greedy == greedy_policy(res.q, stuck)
-        assert all(a not in stuck.get(s, set()) for s, a in res.greedy.items())
+        for s, a in res.greedy.items():  # a stuck choice only where every valued action is stuck
+            if a in stuck.get(s, set()):
+                assert all(b in stuck[s] for b, v in res.q[s].items() if v > 0)
         plain = greedy_policy(res.q)
         if plain.get("1-") == A:  # argmax Q would repeat a at 1- to the cap
             livelocks += 1
-            assert res.greedy.get("1-") in (B, None)  # b, or no policy where b stuck as well
+            b_left = B not in stuck.get("1-", set()) and res.q["1-"].get(B, 0.0) > 0
+            assert res.greedy["1-"] == (B if b_left else A)
     assert livelocks >= 4  # 8 of these 40 seeds
 
 

@@ -27,7 +27,8 @@ backward`` replays only the episode just ended (the former default; docs/results
 ``replay: model`` sets Q after every step to the update's fixpoint on the empirical model
 (:mod:`dedsctl.learning.episodic_model`), which the partly hidden state defeats in stage 2 (docs/mmi.md).
 The paper says Q-learning and its numbers, not how often experience is backed up.  The frozen greedy
-policy passes over actions that would hold it in their state for its whole cap (:func:`stuck_actions`).
+policy passes over actions that would hold it in their state for its whole cap (:func:`stuck_actions`)
+where another valued action remains.
 
 ``untried_goal`` (default on): in a state where the goal predicate reads 0 -- the goal law has its
 stimulus and descends, so the level's reward is one action away -- a greedy step first takes an enabled
@@ -246,18 +247,27 @@ def greedy_policy(
     counts a fallback instead of replaying an arbitrary first action.
 
     ``stays`` (state → the actions that would hold a frozen program in that state for its whole cap,
-    :func:`stuck_actions`) are passed over: the program is deterministic, so while the state stays it takes
-    the same action again.  On-line Q-learning keeps such an action valuable -- its update bootstraps from
-    its own state's maximum, Q ← 0.9 Q + 0.1 · 0.8 Q, 2 % a visit -- long after the reward it once led to
-    came from something else (stage 1: track at ``0-`` with no cue in view, which holds the head)."""
+    :func:`stuck_actions`) are passed over when an action of positive value that is not stuck remains: the
+    program is deterministic, so while the state stays it takes the same action again.  On-line Q-learning
+    keeps such an action valuable -- its update bootstraps from its own state's maximum, Q ← 0.9 Q + 0.1 ·
+    0.8 Q, 2 % a visit -- long after the reward it once led to came from something else (stage 1: track at
+    ``0-`` with no cue in view, which holds the head).
+
+    Where every valued action is stuck, the argmax stays.  "Stuck" is counted over all episodes, and the
+    state code does not say what the episode hides: stage 2's ``10-`` (a target fixated, reach descending)
+    holds every action in the many episodes where nothing graspable is presented, reach included, and
+    reach leaves it at once where the ball is (seed 465: 341 of its 359 visits fell in episodes without a
+    graspable object).  Passing over all of them left that state without a policy, so the frozen
+    ReachGrab stopped there in the next stage; the argmax is the action that led to reward when anything
+    could.  Passing over a stuck action only ever meant preferring one that leaves."""
     out = {}
     for s, row in q.items():
         skip = stays.get(s, set()) if stays else set()
-        kept = {a: v for a, v in row.items() if a not in skip}
+        valued = {a: v for a, v in row.items() if v > 0}
+        kept = {a: v for a, v in valued.items() if a not in skip} or valued
         if kept:
             best = max(kept.values())
-            if best > 0:
-                out[s] = next(a for a, v in kept.items() if v == best)
+            out[s] = next(a for a, v in kept.items() if v == best)
     return out
 
 
