@@ -245,13 +245,8 @@ def table(outcomes: Sequence[trials.TrialOutcome], agg: Sequence[dict[str, Any]]
             lines.append(f"| - | {o.index} | failed: {o.error} |" + " |" * (len(head) - 3))
             continue
         for r in (o.summary or {}).get("stages", []):
-            lines.append(
-                f"| {r['stage']} {r['name']} | {o.index} | {f(r['greedy_success'], '{:.2f}')} | "
-                f"{f(r['greedy_actions'], '{:.2f}')} | {f(r['reference_success'], '{:.2f}')} | "
-                f"{f(r['reference_actions'], '{:.2f}')} | {f(r['random_success'], '{:.2f}')} | "
-                f"{f(r['random_actions'], '{:.2f}')} | {f(r.get('program_success'), '{:.2f}')} | "
-                f"{f(r.get('program_actions'), '{:.2f}')} | {r['policy_chain']} |"
-            )
+            figures = " | ".join(f(r.get(k), "{:.2f}") for k in FIGURES)  # a resumed older row may lack some
+            lines.append(f"| {r['stage']} {r['name']} | {o.index} | {figures} | {r['policy_chain']} |")
     for a in agg:
         cells = [f"**{a['stage']} {a['name']}**", f"mean ± std ({a['trials']})"]
         for k in FIGURES:
