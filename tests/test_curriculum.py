@@ -133,13 +133,16 @@ def test_a_curriculum_runs_its_stages_in_order_and_writes_the_table(stand_in, tm
     assert json.loads((run / "config.json").read_text())["learning"]["replay"] == "experience"
     assert json.loads((run / "config.json").read_text())["learning"]["untried_first"] is False
     assert json.loads((run / "config.json").read_text())["learning"]["untried_goal"] is True
+    assert json.loads((run / "config.json").read_text())["learning"]["lcb_c"] == 0.25
     cur.run_curriculum(str(p), out, 3, 1, 1, 2, True, figures=False, replay="none",  # every stage's
-                       untried_first=True, untried_goal=False)
+                       untried_first=True, untried_goal=False, lcb_c=0.0)
     assert json.loads((out / "config.json").read_text())["replay"] == "none"
     assert json.loads((run / "config.json").read_text())["learning"]["replay"] == "none"
     assert json.loads((run / "config.json").read_text())["learning"]["untried_first"] is True
     assert json.loads((run / "config.json").read_text())["learning"]["untried_goal"] is False
     assert json.loads((out / "config.json").read_text())["untried_goal"] is False
+    assert json.loads((run / "config.json").read_text())["learning"]["lcb_c"] == 0.0
+    assert json.loads((out / "config.json").read_text())["lcb_c"] == 0.0
 
 
 def test_trials_go_through_the_local_executor(stand_in, tmp_path, monkeypatch):

@@ -17,8 +17,10 @@ from dedsctl.errors import UserError
 from dedsctl.learning.episodic import (
     EpisodicSettings,
     LearningStage,
+    action_tries,
     choose,
     episode_seed,
+    frozen_policy,
     greedy_policy,
     q_update,
     spec_feedback,
@@ -250,6 +252,56 @@ def test_the_frozen_policy_passes_over_a_stuck_action():
     assert greedy_policy(q) == {"X-": B, "1-": B, "10": B, "0-": B}
 
 
+def test_the_frozen_policy_ranks_valued_actions_by_a_lower_bound():
+    """Stage 1 of seed 495 at 1X: track ◁ saccade paid its one try (Q 0.570), track three of six (Q 0.508).
+    The bound 0.25 · 1/√n takes track; by Q alone the one lucky try wins.  A clear difference is kept (10:
+    0.9 from one try against 0.3 from twenty), equal tries rank by Q, and ties still go by row order."""
+    q = {"1X": {A: 0.570, B: 0.508}, "10": {A: 0.9, B: 0.3}, "11": {A: 0.2, B: 0.2}, "0-": {A: 0.0, B: 0.1}}
+    tries = {("1X", A): 1, ("1X", B): 6, ("10", A): 1, ("10", B): 20, ("11", A): 3, ("11", B): 3,
+             ("0-", A): 40, ("0-", B): 1}
+    assert greedy_policy(q, None, tries, 0.25) == {"1X": B, "10": A, "11": A, "0-": B}
+    assert greedy_policy(q, None, tries, 0.0) == {"1X": A, "10": A, "11": A, "0-": B}
+    assert greedy_policy(q) == greedy_policy(q, None, tries, 0.0)
+    # the span scales the bound with the stage's rewards: Q of a stage paying 2 is twice as wide
+    q2 = {s: {a: 2 * v for a, v in row.items()} for s, row in q.items()}
+    assert greedy_policy(q2, None, tries, 0.25, span=2.0) == greedy_policy(q, None, tries, 0.25)
+
+
+_rows = st.dictionaries(st.sampled_from("abcde"), st.tuples(st.floats(0, 3), st.integers(1, 60)), min_size=1)
+
+
+@given(_rows, st.just(0.0) | st.floats(0.01, 2), st.floats(0.5, 3))
+@settings(max_examples=300, deadline=None)
+def test_the_lower_bound_costs_at_most_c_span_of_value_and_never_takes_a_dominated_action(row, c, span):
+    q = {"s": {a: v for a, (v, _) in row.items()}}
+    tries = {("s", a): n for a, (_, n) in row.items()}
+    got = greedy_policy(q, None, tries, c, span).get("s")
+    valued = {a: (v, n) for a, (v, n) in row.items() if v > 0}
+    if not valued:
+        assert got is None
+        return
+    v_got, n_got = valued[got]
+    assert v_got >= max(v for v, _ in valued.values()) - c * span - 1e-12
+    for a, (v, n) in valued.items():  # c > 0: none as valuable and better tried, or vice versa
+        assert c == 0 or not (v >= v_got and n >= n_got and (v > v_got or n > n_got)), (a, got)
+    # brute force, written apart: the largest v − c·span/√n, then v, then n, then the first in row order
+    scores = [(v - c * span / n**0.5, v, n, -i, a) for i, (a, (v, n)) in enumerate(valued.items())]
+    assert got == max(scores)[-1]
+
+
+def test_frozen_policy_reads_tries_stuck_actions_and_the_span_off_the_episodes():
+    def step(s, a, y, r=0.0):
+        return {"state": s, "action": a, "next": y, "reward": r}
+
+    eps = [NS(steps=[step("XX", A, "1X"), step("1X", A, "11", 2.0)]),
+           NS(steps=[step("XX", B, "1X"), step("1X", B, "1X"), step("1X", B, "11", 2.0)])]
+    assert action_tries(eps) == {("XX", A): (1, 1), ("1X", A): (1, 1), ("XX", B): (1, 1), ("1X", B): (2, 1)}
+    q = {"XX": {A: 1.0, B: 1.1}, "1X": {A: 1.6, B: 1.5}}
+    # 1X: B's second try is worth 2 · 0.25 · (1 − 1/√2) ≈ 0.146 > 0.1; XX: equal tries, Q decides
+    assert frozen_policy(q, eps, EpisodicSettings()) == {"XX": B, "1X": B}
+    assert frozen_policy(q, eps, EpisodicSettings(lcb_c=0.0)) == {"XX": B, "1X": A}
+
+
 class Flaky(ChainWorld):
     """The cue exists in about half the episodes (from the episode's seed); without it b at 1- holds (1-
     again), and a at 1- always does (p_a is 1 already): both never-leaving, but a's value bootstraps."""
@@ -285,7 +337,8 @@ def test_stuck_actions_are_those_that_leave_in_at_most_one_try_in_cap():
     assert stuck_actions([NS(steps=many)], cap=5) == {"0-": {A, B}}  # 2 of 20 leave: ≤ 1/5
     livelocks = 0
     for seed in range(40):  # replay: backward -- experience replay livelocks less often (2 of 40 seeds)
-        res = train(Flaky(), toy_stage(), EpisodicSettings(episodes=25, replay="backward"), seed=seed)
+        ranked_by_q = EpisodicSettings(episodes=25, replay="backward", lcb_c=0.0)  # the filter alone
+        res = train(Flaky(), toy_stage(), ranked_by_q, seed=seed)
         stuck = stuck_actions(res.episodes, 20)
         assert res.greedy == greedy_policy(res.q, stuck)
         for s, a in res.greedy.items():  # a stuck choice only where every valued action is stuck
@@ -310,6 +363,9 @@ def test_stuck_actions_are_those_that_leave_in_at_most_one_try_in_cap():
         {"catalog_scope": "forever"},
         {"replay": "twice"},
         {"untried_goal": "yes"},
+        {"lcb_c": -0.1},
+        {"lcb_c": float("inf")},
+        {"lcb_c": True},
     ],
 )
 def test_settings_are_checked(kw):

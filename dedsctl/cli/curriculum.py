@@ -1,7 +1,7 @@
 """``dedsctl curriculum``: learn the stages of a curriculum in order, each using the programs before it.
 
     dedsctl curriculum robots/dexter/curriculum.yaml --out DIR [--seed S] [--trials K] [--jobs J]
-                       [--episodes N] [--eval-episodes N] [--no-figures] [--force]
+                       [--episodes N] [--eval-episodes N] [--no-figures] [--force] [--lcb-c C]
 
 stdout carries the stages x trials table and then the directory; progress goes to stderr.
 The work is :mod:`dedsctl.learning.curriculum`'s.
@@ -16,6 +16,7 @@ import click
 
 from dedsctl.cli import main
 from dedsctl.cli.options import (
+    frozen_lcb_option,
     json_option,
     replay_option,
     seed_option,
@@ -52,6 +53,7 @@ def usable_cpus() -> int:
 @replay_option
 @untried_first_option
 @untried_goal_option
+@frozen_lcb_option
 @json_option("print the summary as one JSON object instead of the table")
 def curriculum(**opts: Any) -> None:
     """Run a curriculum's stages in order (robots/dexter/curriculum.yaml); print the table."""
@@ -76,7 +78,8 @@ def curriculum(**opts: Any) -> None:
     res = run_curriculum(opts["curriculum_file"], opts["out"], opts["seed"], opts["trials"], opts["jobs"],
                          opts["episodes"], opts["force"], opts["eval_episodes"], opts["figures"],
                          progress, on_done, replay=opts["replay"],
-                         untried_first=opts["untried_first"], untried_goal=opts["untried_goal"])
+                         untried_first=opts["untried_first"], untried_goal=opts["untried_goal"],
+                         lcb_c=opts["lcb_c"])
     if opts["as_json"]:
         click.echo(json.dumps({"run": str(res.parent), "aggregate": res.aggregate,
                                "wall_seconds": res.wall_seconds}))

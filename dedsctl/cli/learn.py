@@ -316,7 +316,7 @@ def _learn_stage(opts: dict[str, Any]) -> None:
     out = Path(opts["out"]) if opts["out"] else default_run_dir(Path(opts["runs_dir"]), "dexter", task,
                                                                opts["seed"])
     check_claim(out, "run", opts["force"])  # refuse before the simulator starts
-    keys = ("alpha", "gamma", "replay", "untried_first", "untried_goal")
+    keys = ("alpha", "gamma", "replay", "untried_first", "untried_goal", "lcb_c")
     learning = {k: opts[k] for k in keys if opts.get(k) is not None}
     cfg = StageConfig(robot=robot, spec=str(opts["spec"]), out=str(out), task=task,
                       episodes=opts["episodes"] or 25, seed=opts["seed"], programs=tuple(programs),

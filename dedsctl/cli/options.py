@@ -72,6 +72,15 @@ def untried_goal_option(fn: F) -> F:
     )(fn)
 
 
+def frozen_lcb_option(fn: F) -> F:
+    """``--lcb-c`` of ``curriculum``: the lower bound the frozen programs rank their actions by."""
+    return click.option(
+        "--lcb-c", "lcb_c", type=click.FloatRange(min=0), default=None,
+        help="the frozen program ranks a state's valued actions by Q(s,a) − c·(largest reward)/√n(s,a) "
+             "(0: by Q) [0.25]",
+    )(fn)
+
+
 def replay_option(fn: F) -> F:
     """``--replay``: how an episodic learner backs its experience up (dedsctl/learning/episodic.py)."""
     return click.option(
@@ -140,7 +149,8 @@ def learner_options(fn: F) -> F:
         click.option("--ucb-c", type=float, help="ucb: bonus c·(reward span)/√n(x,a) [0.5]"),
         click.option("--lcb-c", type=float,
                      help="pessimism to exploit: greedy and frozen evaluation policy planned on "
-                     "r̄(x,a) − c·(reward span)/√n(x,a) [0: on the means]"),
+                     "r̄(x,a) − c·(reward span)/√n(x,a) [0: on the means]; episodic robots (dexter): "
+                     "the frozen program ranks by Q(s,a) − c·(largest reward)/√n(s,a) [0.25]"),
         click.option("--transfer-weight", type=float,
                      help="with --model: a transferred observation counts as this many own tries in "
                      "the n(x,a) of the confidence bounds [1]"),

@@ -144,11 +144,12 @@ class CurriculumTrial:
     replay: str | None = None  # --replay: every stage's (EpisodicSettings.replay) [its default]
     untried_first: bool | None = None  # --untried-first: every stage's (EpisodicSettings) [its default]
     untried_goal: bool | None = None  # --untried-goal: every stage's (EpisodicSettings) [its default]
+    lcb_c: float | None = None  # --lcb-c: every stage's frozen program (EpisodicSettings.lcb_c) [its default]
 
     def learning(self) -> dict[str, Any]:
         """The EpisodicSettings fields the command line set (the others keep their defaults)."""
         given = {"replay": self.replay, "untried_first": self.untried_first,
-                 "untried_goal": self.untried_goal}
+                 "untried_goal": self.untried_goal, "lcb_c": self.lcb_c}
         return {k: v for k, v in given.items() if v is not None}
 
 
@@ -272,7 +273,7 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
                    progress: Callable[[str], None] = lambda s: None,
                    on_done: Callable[[trials.TrialOutcome], None] = lambda o: None,
                    replay: str | None = None, untried_first: bool | None = None,
-                   untried_goal: bool | None = None) -> CurriculumResult:
+                   untried_goal: bool | None = None, lcb_c: float | None = None) -> CurriculumResult:
     """Claim ``out`` (a curriculum directory), run the trials, write summary.json and table.md.
 
     ``jobs`` processes: over the trials when there are several, else over one trial's evaluation
@@ -286,13 +287,13 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
         queued = [
             CurriculumTrial(i, seed + i, str(parent / f"trial-{i:02d}") if n_trials > 1 else str(parent),
                             str(Path(path).resolve()), episodes, eval_episodes, figures, eval_jobs, replay,
-                            untried_first, untried_goal)
+                            untried_first, untried_goal, lcb_c)
             for i in range(n_trials)
         ]
         rundir.atomic_write_json(parent / "config.json", {
             "kind": "curriculum", "curriculum": str(Path(path).resolve()), "robot": cur.robot,
             "seed": seed, "trials": n_trials, "jobs": jobs, "episodes": episodes, "replay": replay,
-            "untried_first": untried_first, "untried_goal": untried_goal,
+            "untried_first": untried_first, "untried_goal": untried_goal, "lcb_c": lcb_c,
             "eval_episodes": eval_episodes or cur.eval_episodes, "figures": figures,
             "stages": [vars(s) for s in cur.stages], "versions": rundir.versions(),
         })

@@ -93,6 +93,7 @@ class EpisodicSettings:
     posture: str = "carried"  # carried | uniform: the saccade model of a stage after stage 1
     untried_first: bool = False  # a greedy step tries an enabled action never taken in s first (choose())
     untried_goal: bool = True  # ... only where the goal predicate reads 0 (its stimulus is there; choose())
+    lcb_c: float = 0.25  # the frozen program ranks Q(s, a) − c · span / √n(s, a) (greedy_policy); 0: by Q
 
     def __post_init__(self) -> None:
         for name in ("alpha", "gamma", "epsilon"):
@@ -104,6 +105,9 @@ class EpisodicSettings:
                 or not 0 <= v <= 1
             ):
                 raise UserError(f"{name} must be a number in [0, 1], not {v!r}")
+        v = self.lcb_c
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise UserError(f"lcb_c must be a number ≥ 0, not {v!r}")
         for name in ("episodes", "cap"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -238,13 +242,31 @@ def load_stage(
 
 
 def greedy_policy(
-    q: Mapping[str, Mapping[str, float]], stays: Mapping[str, set[str]] | None = None
+    q: Mapping[str, Mapping[str, float]],
+    stays: Mapping[str, set[str]] | None = None,
+    tries: Mapping[tuple[str, str], int] | None = None,
+    lcb_c: float = 0.0,
+    span: float = 1.0,
 ) -> dict[str, str]:
-    """argmax_a Q(s, a) per state whose value is positive; ties go to the first action in the row's order
-    (the supervisor's).  A state where every Q is 0 has no policy: nothing learned leads to reward from
-    there, the value function is flat (§V: "absorbing states correspond to convergence events with
-    Φ̇ = 0"), so the frozen program stops there and reports its goal's value, and the evaluation
-    counts a fallback instead of replaying an arbitrary first action.
+    """The frozen program's action per state whose value is positive.  A state where every Q is 0 has
+    no policy: nothing learned leads to reward from there, the value function is flat (§V: "absorbing
+    states correspond to convergence events with Φ̇ = 0"), so the frozen program stops there and reports
+    its goal's value, and the evaluation counts a fallback instead of replaying an arbitrary first action.
+
+    Among the valued actions the rank is the lower bound Q(s, a) − ``lcb_c`` · ``span`` / √n(s, a), n the
+    tries of a in s (``tries``; :func:`action_tries`), ``span`` the largest reward the stage paid; equal
+    bounds go to the larger Q, then the more tries, then the first in the row's order (the supervisor's).
+
+    Why a bound: the program is frozen from 25 episodes, and where the experimenter presents something
+    in a quarter or a third of them a value rests on a handful of tries.  Replay drives Q to what those
+    few tries paid, so one paid try of a composite outranked an action paid in three of six (stage 1 of
+    seed 495 at ``1X``: ``track ◁ saccade``, whose saccade holds the head, over ``track``), and at stage
+    2's start two values 0.003 apart, from 8 and 14 tries, chose to reach before anything was fixated
+    (seed 492).  A small c (0.25 by default) decides only such near-ties: the chosen action's Q is never
+    more than c · span below the best one's, and no action as valuable and better tried is passed over
+    (tests/test_episodic.py).  It is pessimism for the policy that is kept, not for exploration, which
+    stays the paper's ε-greedy.
+    With ``lcb_c`` 0 the rank is argmax Q.
 
     ``stays`` (state → the actions that would hold a frozen program in that state for its whole cap,
     :func:`stuck_actions`) are passed over when an action of positive value that is not stuck remains: the
@@ -253,22 +275,37 @@ def greedy_policy(
     0.8 Q, 2 % a visit -- long after the reward it once led to came from something else (stage 1: track at
     ``0-`` with no cue in view, which holds the head).
 
-    Where every valued action is stuck, the argmax stays.  "Stuck" is counted over all episodes, and the
-    state code does not say what the episode hides: stage 2's ``10-`` (a target fixated, reach descending)
-    holds every action in the many episodes where nothing graspable is presented, reach included, and
-    reach leaves it at once where the ball is (seed 465: 341 of its 359 visits fell in episodes without a
-    graspable object).  Passing over all of them left that state without a policy, so the frozen
-    ReachGrab stopped there in the next stage; the argmax is the action that led to reward when anything
-    could.  Passing over a stuck action only ever meant preferring one that leaves."""
+    Where every valued action is stuck, they all stay candidates.  "Stuck" is counted over all episodes,
+    and the state code does not say what the episode hides: stage 2's ``10-`` (a target fixated, reach
+    descending) holds every action in the many episodes where nothing graspable is presented, reach
+    included, and reach leaves it at once where the ball is (seed 465: 341 of its 359 visits fell in
+    episodes without a graspable object).  Passing over all of them left that state without a policy, so
+    the frozen ReachGrab stopped there in the next stage.  Passing over a stuck action only ever meant
+    preferring one that leaves."""
     out = {}
     for s, row in q.items():
         skip = stays.get(s, set()) if stays else set()
         valued = {a: v for a, v in row.items() if v > 0}
         kept = {a: v for a, v in valued.items() if a not in skip} or valued
         if kept:
-            best = max(kept.values())
-            out[s] = next(a for a, v in kept.items() if v == best)
+            ranks = {}
+            for a, v in kept.items():
+                n = max(1, tries.get((s, a), 1)) if tries else 1
+                ranks[a] = (v - lcb_c * span / math.sqrt(n), v, n)  # equal bounds: Q, then tries
+            best = max(ranks.values())
+            out[s] = next(a for a, r in ranks.items() if r == best)
     return out
+
+
+def action_tries(episodes: list[EpisodeRecord]) -> dict[tuple[str, str], tuple[int, int]]:
+    """(state, action) → (its recorded tries from that state, the tries that left it)."""
+    tries: dict[tuple[str, str], list[int]] = {}
+    for ep in episodes:
+        for st in ep.steps:
+            n = tries.setdefault((st["state"], st["action"]), [0, 0])
+            n[0] += 1
+            n[1] += st["next"] != st["state"]
+    return {k: (n, left) for k, (n, left) in tries.items()}
 
 
 def stuck_actions(episodes: list[EpisodeRecord], cap: int) -> dict[str, set[str]]:
@@ -278,17 +315,20 @@ def stuck_actions(episodes: list[EpisodeRecord], cap: int) -> dict[str, set[str]
     probability p takes 1/p tries on average; at p ≤ 1/cap that is the whole episode (20 actions), the
     same outcome as never leaving.  An action never tried, or tried once and left, is not stuck.
     """
-    tries: dict[tuple[str, str], list[int]] = {}
-    for ep in episodes:
-        for st in ep.steps:
-            n = tries.setdefault((st["state"], st["action"]), [0, 0])
-            n[0] += 1
-            n[1] += st["next"] != st["state"]
     out: dict[str, set[str]] = {}
-    for (state, action), (n, left) in tries.items():
+    for (state, action), (n, left) in action_tries(episodes).items():
         if left * cap <= n:
             out.setdefault(state, set()).add(action)
     return out
+
+
+def frozen_policy(q: Mapping[str, Mapping[str, float]], episodes: list[EpisodeRecord],
+                  settings: EpisodicSettings) -> dict[str, str]:
+    """The policy a finished stage freezes into its program: :func:`greedy_policy` with the stuck
+    actions, the tries and the largest reward of ``episodes``."""
+    tries = {k: n for k, (n, _) in action_tries(episodes).items()}
+    span = max((st["reward"] for ep in episodes for st in ep.steps), default=0.0) or 1.0
+    return greedy_policy(q, stuck_actions(episodes, settings.cap), tries, settings.lcb_c, span)
 
 
 def choose(
@@ -451,5 +491,4 @@ def train(
         records.append(record)
         if on_episode is not None:
             on_episode(record)  # before the next reset: the session still shows the episode's end
-    stuck = stuck_actions(records, settings.cap)
-    return TrainingResult(q, greedy_policy(q, stuck), records, program_outcomes, goal_outcomes)
+    return TrainingResult(q, frozen_policy(q, records, settings), records, program_outcomes, goal_outcomes)
