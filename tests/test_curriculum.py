@@ -98,6 +98,10 @@ def test_the_replay_option_offers_what_the_learner_knows():
         (["--robot", "quadruped", "--episodes", "3"], "for episodic robots"),
         (["--robot", "quadruped", "--replay", "model"], "for episodic robots"),
         (["--robot", "quadruped", "--no-untried-goal"], "for episodic robots"),
+        (["--robot", "dexter", "--spec", str(SPECS / "dexter-stage1.yaml"), "--lcb-c", "-0.5"],
+         "lcb_c must be a number ≥ 0"),
+        (["--robot", "dexter", "--spec", str(SPECS / "dexter-stage1.yaml"), "--lcb-c", "nan"],
+         "lcb_c must be a number ≥ 0"),
     ],
 )
 def test_learn_refuses_what_a_robot_cannot_supply_in_one_line(args, message, tmp_path):
