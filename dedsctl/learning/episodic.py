@@ -27,8 +27,10 @@ backward`` replays only the episode just ended (the former default; docs/results
 ``replay: model`` sets Q after every step to the update's fixpoint on the empirical model
 (:mod:`dedsctl.learning.episodic_model`), which the partly hidden state defeats in stage 2 (docs/mmi.md).
 The paper says Q-learning and its numbers, not how often experience is backed up.  The frozen greedy
-policy passes over actions that would hold it in their state for its whole cap (:func:`stuck_actions`)
-where another valued action remains.
+policy (:func:`frozen_policy`) passes over actions that would hold it in their state for its whole cap
+(:func:`stuck_actions`) where another valued action remains, and ranks the rest by a lower bound on
+their value (``lcb_c``), so that a handful of lucky tries does not outrank a well-tried action of nearly
+the same value.
 
 ``untried_goal`` (default on): in a state where the goal predicate reads 0 -- the goal law has its
 stimulus and descends, so the level's reward is one action away -- a greedy step first takes an enabled
