@@ -317,8 +317,12 @@ def stuck_actions(episodes: list[EpisodeRecord], cap: int) -> dict[str, set[str]
     probability p takes 1/p tries on average; at p ≤ 1/cap that is the whole episode (20 actions), the
     same outcome as never leaving.  An action never tried, or tried once and left, is not stuck.
     """
+    return _stuck(action_tries(episodes), cap)
+
+
+def _stuck(counts: Mapping[tuple[str, str], tuple[int, int]], cap: int) -> dict[str, set[str]]:
     out: dict[str, set[str]] = {}
-    for (state, action), (n, left) in action_tries(episodes).items():
+    for (state, action), (n, left) in counts.items():
         if left * cap <= n:
             out.setdefault(state, set()).add(action)
     return out
@@ -328,9 +332,10 @@ def frozen_policy(q: Mapping[str, Mapping[str, float]], episodes: list[EpisodeRe
                   settings: EpisodicSettings) -> dict[str, str]:
     """The policy a finished stage freezes into its program: :func:`greedy_policy` with the stuck
     actions, the tries and the largest reward of ``episodes``."""
-    tries = {k: n for k, (n, _) in action_tries(episodes).items()}
+    counts = action_tries(episodes)  # one pass over the steps for both the tries and the stuck actions
+    tries = {k: n for k, (n, _) in counts.items()}
     span = max((st["reward"] for ep in episodes for st in ep.steps), default=0.0) or 1.0
-    return greedy_policy(q, stuck_actions(episodes, settings.cap), tries, settings.lcb_c, span)
+    return greedy_policy(q, _stuck(counts, settings.cap), tries, settings.lcb_c, span)
 
 
 def choose(
