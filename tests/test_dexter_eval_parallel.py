@@ -132,3 +132,48 @@ def test_a_waved_cue_keeps_the_world_from_rest():
         assert not session.world.at_rest()  # the experimenter waves: not idle, the ball moves
     finally:
         session.close()
+
+
+def test_training_starts_on_an_unstepped_session_whatever_the_evaluation_jobs(tmp_path, monkeypatch):
+    """With ``eval_jobs`` > 1 the reference and random episodes start beside training, and their
+    seeds are drawn first.  Drawing them on the training session reset it (a never-reset session
+    cannot preview), and that reset's traces changed the training episodes with --jobs; they are
+    drawn on a session of their own, so training's first reset is the session's first."""
+    from dedsctl.learning import stage as stage_mod
+    from dedsctl.learning.episode_pool import can_fork
+
+    if not can_fork():
+        pytest.skip("the evaluation starts beside training only where os.fork exists")
+    opened = stage_mod.open_session
+    resets: list[int] = []
+
+    sessions: list[object] = []
+
+    def counting_session(*args, **kwargs):
+        session = opened(*args, **kwargs)
+        sessions.append(session)
+        if len(sessions) > 1:  # not the training session (run_stage opens that one first)
+            return session
+        reset = session.reset
+
+        def counted(seed):
+            resets.append(seed)
+            return reset(seed)
+
+        session.reset = counted
+        return session
+
+    class Entered(Exception):
+        pass
+
+    def entered(session, *args, **kwargs):
+        raise Entered(len(resets))
+
+    monkeypatch.setattr(stage_mod, "open_session", counting_session)
+    monkeypatch.setattr(stage_mod, "train", entered)
+    cfg = stage_mod.StageConfig(robot="dexter", spec=str(ROOT / "specs" / "dexter-stage2.yaml"),
+                                out=str(tmp_path / "run"), episodes=2, eval_episodes=2, figures=False,
+                                eval_jobs=2)
+    with pytest.raises(Entered) as got:
+        stage_mod.run_stage(cfg)
+    assert got.value.args == (0,) and len(sessions) > 1  # the seeds were drawn on another session

@@ -233,7 +233,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     def is_unsafe(code: str) -> bool:
         return not prep.supervisor.is_admissible(code)
 
-    early, planned = _start_fixed_evaluation(cfg, prep, settings, session, eval_settings, is_unsafe,
+    early, planned = _start_fixed_evaluation(cfg, prep, settings, eval_settings, is_unsafe,
                                              posture is None, fixed_weights)
     if early is not None:
         progress("reference and random evaluation episodes started beside training")
@@ -303,12 +303,18 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     return metrics
 
 
-def _start_fixed_evaluation(cfg: StageConfig, prep: Prepared, settings: Any, session: Any,
+def _start_fixed_evaluation(cfg: StageConfig, prep: Prepared, settings: Any,
                             eval_settings: EvalSettings, is_unsafe: Callable[[str], bool],
                             independent: bool, weights: tuple[float, ...] | None) -> tuple[Any, list[int]]:
     """Where the evaluation's session does not depend on training (``independent``: no posture is
     learned; the programs used are fixed) and workers are asked for, start the reference and random
-    episodes now, on the training seeds training will draw: they then run beside training."""
+    episodes now, on the training seeds training will draw: they then run beside training.
+
+    The evaluation's seeds are drawn on a session of their own (``probe``), never on training's:
+    previewing a presentation needs one reset first, and a reset steps the world (the experimenter
+    settles the ball), whose traces a later reset does not remove (episode_pool.py).  Drawn on the
+    training session, that one reset changed the training episodes with ``--jobs`` (seed 497: its
+    stage 3 diverged at episode 15 between ``--trials 1 --jobs 2`` and a pool worker's trial)."""
     from dedsctl.learning.episode_pool import SessionRecipe
     from dedsctl.learning.episodic import episode_seed
 
@@ -316,12 +322,16 @@ def _start_fixed_evaluation(cfg: StageConfig, prep: Prepared, settings: Any, ses
         return None, []
     planned = [episode_seed(cfg.seed, ep) for ep in range(settings.episodes)]
     opener = SessionRecipe(prep.robot_yaml, prep.stage.number, prep.programs, weights)
-    early = start_evaluation(session, prep.stage, prep.supervisor, cfg.seed, eval_settings, planned,
-                             is_unsafe, opener)
-    if not early.start_fixed():
-        early.cancel()
-        return None, []
-    return early, planned
+    probe = opener()
+    try:
+        early = start_evaluation(probe, prep.stage, prep.supervisor, cfg.seed, eval_settings, planned,
+                                 is_unsafe, opener)
+        started = early.start_fixed()  # the pool's workers open their own sessions: probe is done
+        if not started:
+            early.cancel()
+    finally:
+        probe.close()
+    return (early, planned) if started else (None, [])
 
 
 def start_gif(out: Path, opener: Any, session: Any, stage: Any, greedy: Mapping[str, str], supervisor: Any,
