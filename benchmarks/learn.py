@@ -101,6 +101,41 @@ def overhead(sup, steps: int) -> None:
     print(f"  peak RSS so far {_rss_mb():.0f} MiB")
 
 
+#: the paper's experiment (issue 9 item 6): 10 trials of 1500 transitions on 2 cores
+FLOOR_TRIALS, FLOOR_STEPS, FLOOR_JOBS = 10, 1500, 2
+
+
+class _PhysicsClock:
+    """Within the block, the CPU time spent inside ``pybullet.stepSimulation`` (the physics alone).
+
+    Why: item 6's budget is wall time on two cores, and the part no Python work of ours can remove is
+    the simulator's own step at the physics settings docs/robot.md justifies (1/240 s, 100 solver
+    iterations); timing that part alone turns "10 minutes" into a floor one can check."""
+
+    def __init__(self) -> None:
+        self.calls, self.cpu = 0, 0.0
+
+    def __enter__(self) -> _PhysicsClock:
+        from dedsctl.backends.pybullet._pb import pb
+
+        self._pb, self._step = pb, pb.stepSimulation
+        clock, step = time.process_time, self._step
+
+        def timed(*args, **kwargs):
+            t = clock()
+            try:
+                return step(*args, **kwargs)
+            finally:
+                self.cpu += clock() - t
+                self.calls += 1
+
+        pb.stepSimulation = timed
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._pb.stepSimulation = self._step
+
+
 def real(sup, steps: int, supervised: bool) -> None:
     try:
         from dedsctl.backends.pybullet import make_backend
@@ -111,10 +146,12 @@ def real(sup, steps: int, supervised: bool) -> None:
     be = make_backend(robot="quadruped", spec=sup.spec, seed=0, gui=False)
     t_make = time.perf_counter() - t0
     lr = _learner(be, sup, supervised, steps)
+    physics = _PhysicsClock()
     try:
-        t0, c0 = time.perf_counter(), time.process_time()
-        lr.run()
-        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+        with physics:
+            t0, c0 = time.perf_counter(), time.process_time()
+            lr.run()
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         be.close()
     recs = lr.records
@@ -134,6 +171,13 @@ def real(sup, steps: int, supervised: bool) -> None:
     print(f"  {ctrl / dt:.2f} controller activations/s "
           f"({ctrl / len(recs):.2f} controllers per action), {sim / dt:.0f} sim steps/s, "
           f"{sim / len(recs):.0f} sim steps per transition")
+    per_step = physics.cpu / max(1, physics.calls)
+    floor = FLOOR_TRIALS * FLOOR_STEPS * (sim / len(recs)) * per_step / FLOOR_JOBS
+    print(f"  physics alone (pybullet.stepSimulation): {physics.cpu:.1f} of {cpu:.1f} CPU s "
+          f"({100 * physics.cpu / cpu:.0f} %), {1e3 * per_step:.3f} ms per step over {physics.calls} steps")
+    print(f"  floor of the paper's experiment from physics alone ({FLOOR_TRIALS} trials x {FLOOR_STEPS} "
+          f"transitions at this many sim steps each, {FLOOR_JOBS} cores): "
+          f"{floor:.0f} s = {floor / 60:.1f} min")
     print(
         f"  safety violations {sum(r['safety_violation'] for r in recs)}, "
         f"falls {sum(r.get('fell', False) for r in recs)}, "
