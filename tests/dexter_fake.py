@@ -62,9 +62,9 @@ class FakeSession:
     def preview(self, seed: int) -> Any:
         return None  # a fake cannot tell what a reset will present without running it
 
-    def reset(self, seed: int) -> Any:
+    def reset(self, seed: int, presentation: float | None = None) -> Any:
         self.resets.append(seed)
-        self.present = seed % 3 != 0
+        self.present = seed % 3 != 0 if presentation is None else presentation < 2 / 3
         self.state = {"p_saccade": "X", "p_track": "X"}
         self.world.q[:2] = 0.0
         return SimpleNamespace(achievable=self.present, mode="waved" if self.present else "absent")

@@ -78,10 +78,17 @@ def test_the_cli_refuses_a_bad_curriculum_in_one_line_exit_2(tmp_path):
 
 
 def test_the_replay_option_offers_what_the_learner_knows():
-    from dedsctl.cli.options import REPLAY_CHOICES, REPLAY_DEFAULT
-    from dedsctl.learning.episodic import REPLAYS, EpisodicSettings
+    from dedsctl.cli.options import (
+        PRESENTATION_CHOICES,
+        PRESENTATION_DEFAULT,
+        REPLAY_CHOICES,
+        REPLAY_DEFAULT,
+    )
+    from dedsctl.learning.episodic import PRESENTATIONS, REPLAYS, EpisodicSettings
 
     assert REPLAYS == REPLAY_CHOICES and EpisodicSettings().replay == REPLAY_DEFAULT
+    assert PRESENTATIONS == PRESENTATION_CHOICES
+    assert EpisodicSettings().presentations == PRESENTATION_DEFAULT
 
 
 @pytest.mark.parametrize(
@@ -98,6 +105,7 @@ def test_the_replay_option_offers_what_the_learner_knows():
         (["--robot", "quadruped", "--episodes", "3"], "for episodic robots"),
         (["--robot", "quadruped", "--replay", "model"], "for episodic robots"),
         (["--robot", "quadruped", "--no-untried-goal"], "for episodic robots"),
+        (["--robot", "quadruped", "--presentations", "independent"], "for episodic robots"),
         (["--robot", "dexter", "--spec", str(SPECS / "dexter-stage1.yaml"), "--lcb-c", "-0.5"],
          "lcb_c must be a number ≥ 0"),
         (["--robot", "dexter", "--spec", str(SPECS / "dexter-stage1.yaml"), "--lcb-c", "nan"],
@@ -138,8 +146,11 @@ def test_a_curriculum_runs_its_stages_in_order_and_writes_the_table(stand_in, tm
     assert json.loads((run / "config.json").read_text())["learning"]["untried_first"] is False
     assert json.loads((run / "config.json").read_text())["learning"]["untried_goal"] is True
     assert json.loads((run / "config.json").read_text())["learning"]["lcb_c"] == 0.25
+    assert json.loads((run / "config.json").read_text())["learning"]["presentations"] == "stratified"
     cur.run_curriculum(str(p), out, 3, 1, 1, 2, True, figures=False, replay="none",  # every stage's
-                       untried_first=True, untried_goal=False, lcb_c=0.0)
+                       untried_first=True, untried_goal=False, lcb_c=0.0, presentations="independent")
+    assert json.loads((run / "config.json").read_text())["learning"]["presentations"] == "independent"
+    assert json.loads((out / "config.json").read_text())["presentations"] == "independent"
     assert json.loads((out / "config.json").read_text())["replay"] == "none"
     assert json.loads((run / "config.json").read_text())["learning"]["replay"] == "none"
     assert json.loads((run / "config.json").read_text())["learning"]["untried_first"] is True

@@ -177,3 +177,27 @@ def test_training_starts_on_an_unstepped_session_whatever_the_evaluation_jobs(tm
     with pytest.raises(Entered) as got:
         stage_mod.run_stage(cfg)
     assert got.value.args == (0,) and len(sessions) > 1  # the seeds were drawn on another session
+
+
+@pytest.mark.parametrize("number", [1, 2, 3])
+def test_a_scheduled_uniform_decides_whether_the_experimenter_presents_and_nothing_else(number):
+    """``presentation`` replaces the one uniform a stage's presentation decision draws; every other draw
+    of the episode is the one the seed alone gives (so evaluation, which passes none, is unchanged)."""
+    session = ShortSession(number)()
+    try:
+        exp, world = session.experimenter, session.world
+        p = {1: exp.cfg["stage1"]["present"], 2: exp.cfg["stage2"]["graspable"],
+             3: exp.cfg["stage3"]["close"]}[number]
+        shown = {1: ("waved",), 2: ("handed", "table"), 3: ("close",)}[number]
+        for seed in range(12):
+            alone = exp.draw(np.random.default_rng(seed), world)
+            below = exp.draw(np.random.default_rng(seed), world, presentation=0.999 * p)
+            above = exp.draw(np.random.default_rng(seed), world, presentation=p)
+            assert below.mode in shown and above.mode not in shown
+            same = below if alone.mode in shown else above  # the uniform agreed with the seed's own
+            assert same.mode == alone.mode and np.array_equal(same.point, alone.point)
+            assert np.array_equal(same.rpy, alone.rpy) and same.achievable == alone.achievable
+        got = session.reset(3, presentation=0.0)
+        assert got.mode in shown
+    finally:
+        session.close()

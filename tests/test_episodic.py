@@ -22,6 +22,7 @@ from dedsctl.learning.episodic import (
     episode_seed,
     frozen_policy,
     greedy_policy,
+    presentation_strata,
     q_update,
     spec_feedback,
     stuck_actions,
@@ -72,7 +73,7 @@ class ChainWorld:
     def __init__(self, trap: bool = False) -> None:
         self.trap = trap
 
-    def reset(self, seed: int):
+    def reset(self, seed: int, presentation=None):
         self.lost = False
         self.state = {"p_a": "X", "p_b": "X"}
         self.seeds = getattr(self, "seeds", []) + [seed]
@@ -187,6 +188,54 @@ def test_without_the_trap_the_shorter_chain_wins_given_time(seed):
     res = train(ChainWorld(), toy_stage(), EpisodicSettings(episodes=600), seed=seed)
     assert res.greedy["XX"] == A and res.greedy["1X"] == B
     assert res.q["XX"][A] == pytest.approx(0.8, abs=0.05) and res.q["1X"][B] == pytest.approx(1.0, abs=0.01)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 80), st.floats(0.0, 1.0))
+def test_the_presentation_schedule_puts_one_uniform_in_each_stratum(seed, n, p):
+    """Each episode's uniform lies in [0, 1), one in each [j/n, (j+1)/n); so a decision u < p holds in
+    ⌊pn⌋ or ⌈pn⌉ of the n episodes -- counted here against the strata directly."""
+    u = presentation_strata(seed, n)
+    assert u == presentation_strata(seed, n) and len(u) == n
+    assert all(0.0 <= x < 1.0 for x in u)
+    assert sorted(int(x * n) for x in u) == list(range(n))
+    below = sum(x < p for x in u)
+    assert int(np.floor(p * n)) <= below <= int(np.ceil(p * n))
+
+
+def test_the_presentation_schedule_is_uniform_per_episode_across_seeds():
+    """Over many runs an episode's uniform is spread evenly (each episode is distributed as when it
+    decides alone), and the presenting episodes are not always the same ones."""
+    n, runs = 25, 4000
+    u = np.array([presentation_strata(s, n) for s in range(runs)])
+    for k in (0, 12, 24):
+        counts = np.histogram(u[:, k], bins=10, range=(0.0, 1.0))[0]
+        assert counts.min() > 0.8 * runs / 10 and counts.max() < 1.2 * runs / 10
+    shown = u < 0.25
+    assert set(shown.sum(axis=1)) <= {6, 7}
+    assert 0.2 < shown[:, 0].mean() < 0.3 and len({tuple(r) for r in shown[:50]}) == 50
+
+
+class Presented(ChainWorld):
+    """Records what each reset was given; the object is there when the schedule says so (u < 0.3) or,
+    deciding alone, in a third of the seeds."""
+
+    def reset(self, seed: int, presentation=None):
+        self.given = getattr(self, "given", []) + [presentation]
+        out = super().reset(seed)
+        out.achievable = presentation < 0.3 if presentation is not None else seed % 3 == 0
+        return out
+
+
+def test_training_hands_each_reset_its_episode_s_uniform_and_records_it():
+    w = Presented()
+    res = train(w, toy_stage(), EpisodicSettings(episodes=20), seed=5)
+    assert w.given == presentation_strata(5, 20) == [e.presentation_u for e in res.episodes]
+    assert sum(e.achievable for e in res.episodes) == 6  # 0.3 · 20: exactly, where alone it varies
+    alone = Presented()
+    res = train(alone, toy_stage(), EpisodicSettings(episodes=20, presentations="independent"), seed=5)
+    assert alone.given == [None] * 20 and all(e.presentation_u is None for e in res.episodes)
+    assert [e.achievable for e in res.episodes] == [e.seed % 3 == 0 for e in res.episodes]
 
 
 def test_runs_are_seeded_and_episodes_get_their_own_seeds():
@@ -306,7 +355,7 @@ class Flaky(ChainWorld):
     """The cue exists in about half the episodes (from the episode's seed); without it b at 1- holds (1-
     again), and a at 1- always does (p_a is 1 already): both never-leaving, but a's value bootstraps."""
 
-    def reset(self, seed: int):
+    def reset(self, seed: int, presentation=None):
         out = super().reset(seed)
         self.cue = seed % 2 == 0
         return out
@@ -366,6 +415,7 @@ def test_stuck_actions_are_those_that_leave_in_at_most_one_try_in_cap():
         {"lcb_c": -0.1},
         {"lcb_c": float("inf")},
         {"lcb_c": True},
+        {"presentations": "sometimes"},
     ],
 )
 def test_settings_are_checked(kw):
@@ -477,7 +527,7 @@ class GambleWorld:
     def __init__(self, p: float) -> None:
         self.p = p
 
-    def reset(self, seed: int):
+    def reset(self, seed: int, presentation=None):
         self.rng = np.random.default_rng(seed)
         self.state = {"p_a": "X", "p_b": "X"}
         return NS(achievable=True)
@@ -541,7 +591,7 @@ class InViewWorld(ChainWorld):
     converges on it from there; otherwise a leaves ``1-``.  b elsewhere finds nothing (−).  Stage 1's rare
     state ``10`` in miniature: the goal descends there and one action earns the reward."""
 
-    def reset(self, seed: int):
+    def reset(self, seed: int, presentation=None):
         self.rng = np.random.default_rng(seed)
         return super().reset(seed)
 

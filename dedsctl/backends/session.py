@@ -38,12 +38,14 @@ class Presentation(Protocol):
 class Experimenter(Protocol):
     """Sets up each episode (seeded) and may act on the world every control tick."""
 
-    def draw(self, rng: np.random.Generator, world: Any) -> Presentation:
+    def draw(self, rng: np.random.Generator, world: Any, presentation: float | None = None) -> Presentation:
         """The seeded choice ``begin`` makes first, without touching the world (evaluation previews
-        achievable seeds with it)."""
+        achievable seeds with it).  ``presentation``: the uniform on [0, 1) the decision whether to
+        present takes instead of its own draw (a training schedule; the rest of the draw is unchanged)."""
         ...
 
-    def begin(self, world: Any, rng: np.random.Generator) -> Presentation: ...
+    def begin(self, world: Any, rng: np.random.Generator, presentation: float | None = None) -> Presentation:
+        ...
 
     def tick(self, world: Any) -> None: ...
 
@@ -86,17 +88,20 @@ class EpisodicSession:
         self._draws_first = False  # a reset has shown that the experimenter's draw is its first use of rng
 
     # -- episodes ---------------------------------------------------------------------------
-    def reset(self, seed: int) -> Presentation:
+    def reset(self, seed: int, presentation: float | None = None) -> Presentation:
+        """A new episode: the robot back to its start, the experimenter's presentation drawn from
+        ``seed`` (``presentation``: the uniform its decision whether to present takes, from a training
+        schedule; None: its own draw, as every evaluation episode)."""
         rng = np.random.default_rng(seed)
         self.world.rng = np.random.default_rng(seed + 1_000_003)
         fresh = rng.bit_generator.state
         self.runtime.reset(rng)
         self._draws_first = rng.bit_generator.state == fresh  # the robot's reset drew nothing from rng
-        presentation = self.experimenter.begin(self.world, rng)
+        shown = self.experimenter.begin(self.world, rng, presentation)
         self.world.step(int(self.present_settle / self.world.time_step))
         self.outcomes = {}
         self.features = {}
-        return presentation
+        return shown
 
     def preview(self, seed: int) -> Presentation | None:
         """What ``reset(seed)`` will present, without touching the world (None: cannot tell yet).

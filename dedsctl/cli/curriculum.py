@@ -18,6 +18,7 @@ from dedsctl.cli import main
 from dedsctl.cli.options import (
     frozen_lcb_option,
     json_option,
+    presentations_option,
     replay_option,
     seed_option,
     untried_first_option,
@@ -51,6 +52,7 @@ def usable_cpus() -> int:
 @click.option("--force", is_flag=True, help="replace an earlier curriculum in --out")
 @click.option("--quiet", "-q", is_flag=True, help="no progress lines")
 @replay_option
+@presentations_option
 @untried_first_option
 @untried_goal_option
 @frozen_lcb_option
@@ -79,7 +81,7 @@ def curriculum(**opts: Any) -> None:
                          opts["episodes"], opts["force"], opts["eval_episodes"], opts["figures"],
                          progress, on_done, replay=opts["replay"],
                          untried_first=opts["untried_first"], untried_goal=opts["untried_goal"],
-                         lcb_c=opts["lcb_c"])
+                         lcb_c=opts["lcb_c"], presentations=opts["presentations"])
     if opts["as_json"]:
         click.echo(json.dumps({"run": str(res.parent), "aggregate": res.aggregate,
                                "wall_seconds": res.wall_seconds}))

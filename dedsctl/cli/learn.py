@@ -30,6 +30,7 @@ from dedsctl.cli.options import (
     learner_options,
     learner_settings,
     no_supervisor_option,
+    presentations_option,
     replay_option,
     robot_options,
     run_options,
@@ -138,6 +139,7 @@ def _report(out: Path, summary: dict[str, Any], as_json: bool) -> None:
 @click.option("--eval-episodes", type=click.IntRange(min=1), default=50, show_default=True,
               help="episodic robots: achievable evaluation episodes per policy")
 @replay_option
+@presentations_option
 @untried_first_option
 @untried_goal_option
 def learn(**opts: Any) -> None:
@@ -153,10 +155,10 @@ def learn(**opts: Any) -> None:
 
         if is_episodic(opts["robot"]) or opts["task_name"] == "mmi":
             return _learn_stage(opts)
-    if (opts["episodes"] or opts["programs"] or opts["replay"] or opts["untried_first"] is not None
-            or opts["untried_goal"] is not None):
-        raise UserError("--episodes, --program, --replay, --untried-first and --untried-goal are for "
-                        "episodic robots (dexter)")
+    if (opts["episodes"] or opts["programs"] or opts["replay"] or opts["presentations"]
+            or opts["untried_first"] is not None or opts["untried_goal"] is not None):
+        raise UserError("--episodes, --program, --replay, --presentations, --untried-first and "
+                        "--untried-goal are for episodic robots (dexter)")
     if opts["resume"]:
         return _resume(opts)
     if not opts["robot"]:
@@ -316,7 +318,7 @@ def _learn_stage(opts: dict[str, Any]) -> None:
     out = Path(opts["out"]) if opts["out"] else default_run_dir(Path(opts["runs_dir"]), "dexter", task,
                                                                opts["seed"])
     check_claim(out, "run", opts["force"])  # refuse before the simulator starts
-    keys = ("alpha", "gamma", "replay", "untried_first", "untried_goal", "lcb_c")
+    keys = ("alpha", "gamma", "replay", "presentations", "untried_first", "untried_goal", "lcb_c")
     learning = {k: opts[k] for k in keys if opts.get(k) is not None}
     cfg = StageConfig(robot=robot, spec=str(opts["spec"]), out=str(out), task=task,
                       episodes=opts["episodes"] or 25, seed=opts["seed"], programs=tuple(programs),

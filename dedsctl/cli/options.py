@@ -52,6 +52,9 @@ def seed_option(fn: F) -> F:
 #: learning code (tests/test_startup.py; tests/test_curriculum.py checks they agree)
 REPLAY_CHOICES = ("experience", "backward", "none", "model")
 REPLAY_DEFAULT = "experience"
+#: dedsctl.learning.episodic.PRESENTATIONS and EpisodicSettings().presentations (the same reason)
+PRESENTATION_CHOICES = ("stratified", "independent")
+PRESENTATION_DEFAULT = "stratified"
 
 
 def untried_first_option(fn: F) -> F:
@@ -89,6 +92,16 @@ def replay_option(fn: F) -> F:
              "each episode replayed once last first (backward), every episode so far replayed after each "
              "(experience), or on-line only (none) "
              f"[{REPLAY_DEFAULT}]",
+    )(fn)
+
+
+def presentations_option(fn: F) -> F:
+    """``--presentations``: whether the experimenter presents follows a schedule over the episodes."""
+    return click.option(
+        "--presentations", type=click.Choice(PRESENTATION_CHOICES), default=None,
+        help="episodic robots: the experimenter presents in its stated share of the training episodes, "
+             "at random places in the run (stratified), or decides each episode alone (independent) "
+             f"[{PRESENTATION_DEFAULT}]",
     )(fn)
 
 

@@ -1,7 +1,9 @@
 """Episodic tabular Q(s, a) under the supervisor, paid by the MMI (Hart, Sen & Grupen, §V-VI).
 
 One stage of the curriculum: 25 episodes (``episodes``), each with a reset and the experimenter's new
-presentation (its own seed from the run seed: :func:`episode_seed`).  In state s (the four-valued
+presentation (its own seed from the run seed: :func:`episode_seed`; whether the experimenter presents
+follows a stratified schedule over the episodes by default: ``presentations``,
+:func:`presentation_strata`).  In state s (the four-valued
 predicate values in spec order, e.g. ``"X0-"``) the robot picks, ε-greedily (constant ε = 0.2), among
 the actions the supervisor synthesized from the stage's spec enables at s and that are in the stage's
 action set A_i; ties of the greedy choice are broken uniformly.  After the action the one-step update
@@ -75,6 +77,12 @@ EXPLORATION_STREAM = 2**31 - 1
 #: every episode so far is (``experience``: Lin's experience replay), or none is (``none``), or after every
 #: step Q is the update's fixpoint on the empirical model (``model``: Dyna-Q; episodic_model.py)
 REPLAYS = ("experience", "backward", "none", "model")
+#: the stream of the presentation schedule (``presentations: stratified``; :func:`presentation_strata`)
+STRATA_STREAM = 2**31 - 2
+#: ``presentations``: each training episode's presentation decision takes its uniform from a stratified
+#: schedule over the stage's episodes (``stratified``: the experimenter presents in the stated share of
+#: them, as the paper's "during 25 % of these learning episodes") or draws it alone (``independent``)
+PRESENTATIONS = ("stratified", "independent")
 #: ``posture``: a later stage's saccade draws from the posture model its learned programs carry
 #: (``carried``: stage 1's Pr(θ_head | u = u₀), dedsctl/learning/posture.py) or from the uniform grid
 POSTURES = ("carried", "uniform")
@@ -96,6 +104,7 @@ class EpisodicSettings:
     untried_first: bool = False  # a greedy step tries an enabled action never taken in s first (choose())
     untried_goal: bool = True  # ... only where the goal predicate reads 0 (its stimulus is there; choose())
     lcb_c: float = 0.25  # the frozen program ranks Q(s, a) − c · span / √n(s, a) (greedy_policy); 0: by Q
+    presentations: str = "stratified"  # stratified | independent: the experimenter's schedule (train())
 
     def __post_init__(self) -> None:
         for name in ("alpha", "gamma", "epsilon"):
@@ -119,6 +128,10 @@ class EpisodicSettings:
                 raise UserError(f"{name} must be true or false, not {getattr(self, name)!r}")
         if self.replay not in REPLAYS:
             raise UserError(f"replay is one of {', '.join(REPLAYS)}, not {self.replay!r}")
+        if self.presentations not in PRESENTATIONS:
+            raise UserError(
+                f"presentations is one of {', '.join(PRESENTATIONS)}, not {self.presentations!r}"
+            )
         if self.posture not in POSTURES:
             raise UserError(f"posture is one of {', '.join(POSTURES)}, not {self.posture!r}")
         if self.catalog_scope not in CATALOG_SCOPES:
@@ -139,6 +152,7 @@ class EpisodeRecord:
     safety_violations: int
     steps: list[dict[str, Any]]  # state, action, next, reward, entity, events, chosen_by, safety_violation
     goal_value: str = "X"  # the goal predicate's value at its end
+    presentation_u: float | None = None  # the schedule's uniform session.reset() was given (None: its own)
 
 
 @dataclass
@@ -178,6 +192,23 @@ class LearningStage:
 def episode_seed(seed: int, episode: int) -> int:
     """Episode ``episode``'s presentation seed (32 bits) from the run seed: independent streams."""
     return int(np.random.SeedSequence((int(seed), int(episode))).generate_state(1)[0])
+
+
+def presentation_strata(seed: int, episodes: int) -> list[float]:
+    """Episode k's uniform for the experimenter's presentation decision: (π(k) + v_k) / N, π a seeded
+    permutation of the N episodes and v_k uniform on [0, 1).
+
+    Why: the paper's experimenter presented "during 25 % of these learning episodes" (stage 2) and
+    "roughly 30 % of the time" (stage 1) -- a share of the episodes.  Drawn alone, each episode's
+    decision made anywhere from 2 to 11 of stage 2's 25 episodes graspable; every run with 5 or fewer
+    of them collapsed below random or nearly did, none with 6 or more (docs/results.md, ninth revision).
+    Each u_k is still uniform on [0, 1), so an episode is distributed as before, but exactly one falls
+    in each [j/N, (j + 1)/N): a decision ``u < p`` holds in ⌊pN⌋ or ⌈pN⌉ of the N episodes (stratified
+    sampling), and which episodes they are stays random."""
+    rng = np.random.default_rng(np.random.SeedSequence((int(seed), STRATA_STREAM)))
+    order = rng.permutation(episodes)
+    jitter = rng.random(episodes)
+    return [float((order[k] + jitter[k]) / episodes) for k in range(episodes)]
 
 
 def spec_feedback(spec: Any) -> dict[str, str]:
@@ -409,9 +440,13 @@ def train(
     planner = StageModel([b.name for b in stage.predicates]) if settings.replay == "model" else None
     history: list[list[tuple[str, str, float, str, list[str], bool]]] = []  # every episode's transitions
     tried: set[tuple[str, str]] = set()  # (s, a) taken so far (untried_first)
+    strata: list[float | None] = (
+        list(presentation_strata(seed, settings.episodes)) if settings.presentations == "stratified"
+        else [None] * settings.episodes
+    )
     for ep in range(settings.episodes):
         ep_seed = episode_seed(seed, ep)
-        presentation = session.reset(ep_seed)
+        presentation = session.reset(ep_seed, strata[ep])
         catalogs.begin_episode()
         state = session.observe(stage.predicates)
         code = stage.code(state)
@@ -494,6 +529,7 @@ def train(
             violations,
             steps,
             final,
+            strata[ep],
         )
         records.append(record)
         if on_episode is not None:

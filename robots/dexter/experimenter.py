@@ -66,14 +66,22 @@ class Experimenter:
         self._grip_time = 0.0
 
     # -- an episode -------------------------------------------------------------------------
-    def draw(self, rng: np.random.Generator, world: DexterWorld) -> Presentation:
+    def draw(self, rng: np.random.Generator, world: DexterWorld, presentation: float | None = None
+             ) -> Presentation:
+        """This episode's presentation from ``rng``.  Each stage decides first, with one uniform u,
+        whether it presents (stage 1: the cue, u < ``present``; stage 2: a graspable object, u <
+        ``graspable``; stage 3: close to the cameras, u < ``close``); ``presentation`` replaces that u
+        (a training schedule), the draw itself is still taken so the rest of the episode's draws stay."""
         c = self.cfg
         park = np.asarray(c["park"], dtype=float)
         rand_rpy = rng.uniform(-math.pi, math.pi, 3)
         eyes = world.settings.head.stereo(world.settings.head_home).gaze_point(0.0)
+        u = float(rng.random())
+        if presentation is not None:
+            u = float(presentation)
         if self.stage == 1:
             s = c["stage1"]
-            if rng.random() >= s["present"]:
+            if u >= s["present"]:
                 return Presentation(1, False, "absent", park, rand_rpy)
             pan, tilt = np.asarray(s["direction"]) + rng.uniform(-s["spread"], s["spread"], 2)
             dist = rng.uniform(*s["distance"])
@@ -81,7 +89,7 @@ class Experimenter:
             return Presentation(1, True, "waved", point, rand_rpy)
         if self.stage == 2:
             s = c["stage2"]
-            if rng.random() >= s["graspable"]:
+            if u >= s["graspable"]:
                 return Presentation(2, False, "absent", park, rand_rpy)
             if rng.random() < s["handed"]:
                 point = np.array([rng.uniform(*r) for r in s["hand"]])
@@ -89,7 +97,7 @@ class Experimenter:
             x, y = (rng.uniform(*r) for r in s["table"])
             return Presentation(2, True, "table", np.array([x, y, self._table_z(world)]), rand_rpy)
         s = c["stage3"]
-        if rng.random() < s["close"]:
+        if u < s["close"]:
             point = world.settings.head.stereo(world.settings.head_home).gaze_point(s["close_distance"])
             return Presentation(3, True, "close", point, facing_rpy(point, eyes))
         x, y = (rng.uniform(*r) for r in s["table"])
@@ -101,9 +109,10 @@ class Experimenter:
         table = world.ids["table"]
         return float(pb.getAABB(table, -1, physicsClientId=world.client)[1][2]) + BALL_RADIUS + 0.001
 
-    def begin(self, world: DexterWorld, rng: np.random.Generator) -> Presentation:
-        """Draw this episode's presentation and set the ball up; returns it."""
-        p = self.draw(rng, world)
+    def begin(self, world: DexterWorld, rng: np.random.Generator, presentation: float | None = None
+              ) -> Presentation:
+        """Draw this episode's presentation (:meth:`draw`) and set the ball up; returns it."""
+        p = self.draw(rng, world, presentation)
         self.presentation = p
         self._t0 = world.time
         self._grip_time = 0.0
