@@ -2,6 +2,7 @@
 
     dedsctl curriculum robots/dexter/curriculum.yaml --out DIR [--seed S] [--trials K] [--jobs J]
                        [--episodes N] [--eval-episodes N] [--no-figures] [--force] [--lcb-c C]
+                       [--presentations stratified|independent]
 
 stdout carries the stages x trials table and then the directory; progress goes to stderr.
 The work is :mod:`dedsctl.learning.curriculum`'s.
