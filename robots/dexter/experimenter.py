@@ -13,6 +13,10 @@ experimenter does (the probabilities and places are settings in ``robots/dexter/
   with its blue patch facing them (the patch is visible at once); otherwise it lies on the table
   with the patch towards the robot, too small to be seen from there until the ball is brought closer.
 
+Each of these first decisions takes one uniform; in training it may come from a schedule over the
+stage's episodes instead (``presentation``: dedsctl/learning/episodic.py ``presentation_strata``, so
+that p is the share of the episodes that present), every other draw staying the seed's.
+
 ``achievable`` records whether what the stage's goal needs was presented (the simulate command
 reports success over achievable episodes).  The experimenter acts only through the world's ball
 handling (a bounded-force constraint, like a hand), every control tick (:meth:`tick`).
