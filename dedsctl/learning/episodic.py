@@ -200,8 +200,9 @@ def presentation_strata(seed: int, episodes: int) -> list[float]:
 
     Why: the paper's experimenter presented "during 25 % of these learning episodes" (stage 2) and
     "roughly 30 % of the time" (stage 1) -- a share of the episodes.  Drawn alone, each episode's
-    decision made anywhere from 2 to 11 of stage 2's 25 episodes graspable; every run with 5 or fewer
-    of them collapsed below random or nearly did, none with 6 or more (docs/results.md, ninth revision).
+    decision made 3 to 11 of stage 2's 25 episodes graspable in 40 runs; the runs with 5 or fewer
+    learned ReachGrab below random on average and held all four collapses, those with 6 or more none
+    (docs/results.md, ninth revision).
     Each u_k is still uniform on [0, 1), so an episode is distributed as before, but exactly one falls
     in each [j/N, (j + 1)/N): a decision ``u < p`` holds in ⌊pN⌋ or ⌈pN⌉ of the N episodes (stratified
     sampling), and which episodes they are stays random."""
