@@ -7,6 +7,7 @@
     python benchmarks/dexter.py profile --stages 1 --episodes 6 --eval-episodes 6   # cProfile of a stage
     python benchmarks/dexter.py sequence --episodes 8 --mode table \
         --actions "grab ◁ reach; SaccadeTrack; reach; grab"   # fixed stage-2 actions, per presentation
+    python benchmarks/dexter.py inspect --episodes 20   # stage 3: each law action once the ball is held
 
 ``programs`` runs, per stage, ``--episodes`` *achievable* seeded episodes (the experimenter's draw is
 made first; episodes that do not present what the goal needs are skipped and counted) with the
@@ -22,6 +23,12 @@ reach`` stand for the left arm's and hand's laws) in ``--episodes`` achievable e
 presentation ``--mode`` (table or handed), stopping at a grasp, and prints each episode's states, the
 entity each action acted on, the largest fingertip force and how far the arm's position reference
 stands ahead of its joints after each action, then how many episodes ended in a grasp.
+``inspect`` takes stage 3's table presentations in which the reference ReachGrab holds the ball and
+runs, from that same held state (the same episode seeds for every action), each of stage 3's four law
+actions once: per action, the episodes in which track(blue) reached 1 (the MMI's paid event), the end
+states, how often the action ended at its primary's convergence event, and the simulated seconds it
+took -- the figures behind docs/results.md's account of why the two composites of cond and
+track(blue) pay alike here and differ only in time.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from __future__ import annotations
 import argparse
 import resource
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -263,9 +271,63 @@ def sequence_figures(actions: list[str], episodes: int, mode: str | None, seed: 
     print(f"{grasps} of {done} {mode or 'achievable'} episodes ended in a grasp")
 
 
+STAGE3_LAWS = (
+    "cond(saturated)->left_arm ◁ track(blue)->head",
+    "track(blue)->head ◁ cond(saturated)->left_arm",
+    "cond(saturated)->left_arm",
+    "track(blue)->head",
+)
+
+
+def inspect_figures(episodes: int, seed: int) -> None:
+    settings = load_settings(DEXTER / "robot.yaml")
+    programs = load_programs(DEXTER / "programs.yaml")
+    prog = programs["VisualInspect"]
+    goal = [b.name for b in prog.state].index(prog.goal)
+    session = DexterSession(settings, 3, programs)
+    dt = settings.time_step
+
+    def code() -> str:
+        st = session.observe(prog.state)
+        return "".join(st[b.name] for b in prog.state)
+
+    held_seeds: list[int] = []  # episodes whose table presentation the reference ReachGrab grasps
+    ep = 0
+    while len(held_seeds) < episodes:
+        ep_seed = seed * 100_000 + ep
+        ep += 1
+        if session.reset(ep_seed).mode != "table":
+            continue
+        if session.run_program("ReachGrab")["outcome"] == "1" and code()[goal] != "1":
+            held_seeds.append(ep_seed)
+    print(f"{episodes} table presentations held by ReachGrab (of the first {ep} seeds from {seed * 100_000})")
+    for action in STAGE3_LAWS:
+        paid = converged = 0
+        seconds, ends = [], Counter()
+        for ep_seed in held_seeds:
+            session.reset(ep_seed)
+            session.run_program("ReachGrab")
+            before = session.sim_steps
+            result = session.execute(action)
+            seconds.append((session.sim_steps - before) * dt)
+            end = code()
+            ends[end] += 1
+            paid += end[goal] == "1"
+            converged += bool(result["converged"])
+        top = ", ".join(f"{s} {n}" for s, n in ends.most_common())
+        print(f"{_short(action):28s} track(blue) 1 in {paid}/{episodes}; ended at its primary's convergence "
+              f"{converged}/{episodes}; {np.mean(seconds):.2f} ± {np.std(seconds):.2f} s simulated; "
+              f"ends: {top}")
+    session.close()
+
+
+def _short(action: str) -> str:
+    return " ◁ ".join(part.split("->")[0].strip() for part in action.split("◁"))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["perf", "programs", "grasp", "profile", "sequence"])
+    ap.add_argument("what", choices=["perf", "programs", "grasp", "profile", "sequence", "inspect"])
     ap.add_argument("--eval-episodes", type=int, default=6, help="profile: achievable evaluation episodes")
     ap.add_argument("--top", type=int, default=15, help="profile: functions listed")
     ap.add_argument("--episodes", type=int, default=50)
@@ -284,6 +346,8 @@ def main() -> None:
     elif args.what == "sequence":
         actions = [_stage2_action(a) for a in args.actions.split(";")]
         sequence_figures(actions, args.episodes, args.mode, args.seed)
+    elif args.what == "inspect":
+        inspect_figures(args.episodes, args.seed)
     elif args.what == "programs":
         programs_figures(args.stages, args.episodes, args.policy, args.seed, args.cap)
     else:

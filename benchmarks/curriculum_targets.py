@@ -1,0 +1,160 @@
+#!/usr/bin/env python3
+"""Issue 15's targets, read off finished Dexter curricula (``dedsctl curriculum … --trials K``).
+
+    python benchmarks/curriculum_targets.py DIR [DIR ...]      # one column per curriculum directory
+
+Reads each DIR's ``summary.json`` (written by :func:`dedsctl.learning.curriculum.run_curriculum`) and
+prints, per curriculum, every target of "What to reach" with its figure and whether it is met, then one
+line per trial and stage with the greedy chain.  Nothing is simulated: the figures are those the runs
+recorded, so a reviewer can check a curriculum run on seeds of their own.
+
+The two chain targets are read from each stage's ``policy_chain`` (the frozen greedy policy followed
+from the start state through the next state training saw most often; ``XX-`` and the like are the
+paper's four-valued predicate states, one letter per predicate in spec order: X not yet activated,
+``-`` no stimulus, 0 descending, 1 converged):
+
+* stage 2 (Fig. 6, "SACCADETRACK or reach before grab"): the chain's last action, the one that grasps,
+  is taken where p_SaccadeTrack or p_reach reads 1 -- a target was fixated or the hand is at it;
+* stage 3 (Fig. 9, "REACHGRAB, then cond ◁ track(blue)"): after ReachGrab the chain takes
+  ``cond(saturated) ◁ track(blue)``; the figure in brackets counts either composite of cond and
+  track(blue) there (``track(blue) ◁ cond`` too).
+
+The CPU figure per curriculum is the sum of its stages' training and evaluation seconds, measured in
+the process that ran it (with ``--jobs 2`` and several trials, two curricula shared the two cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from dedsctl.backends.programs import load_programs  # noqa: E402
+
+PROGRAMS = load_programs(ROOT / "robots" / "dexter" / "programs.yaml")
+
+
+def _links(chain: str) -> list[tuple[str, str]]:
+    """``"XXX:reach → X1X:grab"`` as ``[("XXX", "reach"), ("X1X", "grab")]`` (curriculum.table_row's form)."""
+    out = []
+    for link in chain.split(" → ") if chain else []:
+        state, _, action = link.partition(":")
+        out.append((state, action.replace(" ", "")))
+    return out
+
+
+def _index(program: str, predicate: str) -> int:
+    return [b.name for b in PROGRAMS[program].state].index(predicate)
+
+
+def fig6_chain(chain: str) -> bool:
+    """Stage 2: the grasping (last) action is taken where SaccadeTrack or reach reads 1."""
+    links = _links(chain)
+    if not links:
+        return False
+    state = links[-1][0]
+    return "1" in (state[_index("ReachGrab", "p_SaccadeTrack")], state[_index("ReachGrab", "p_reach")])
+
+
+def fig9_chain(chain: str) -> tuple[bool, bool]:
+    """Stage 3: (cond ◁ track(blue) after ReachGrab, either composite of the two after ReachGrab)."""
+    actions = [a for _, a in _links(chain)]
+    if "ReachGrab" not in actions:
+        return False, False
+    after = actions[actions.index("ReachGrab") + 1:]
+    exact = "cond(saturated)◁track(blue)" in after
+    either = exact or "track(blue)◁cond(saturated)" in after
+    return exact, either
+
+
+def stage_rows(summary: dict[str, Any], number: int) -> list[dict[str, Any]]:
+    return [r for row in summary["rows"] if row["stages"] for r in row["stages"] if r["stage"] == number]
+
+
+def mean(rows: list[dict[str, Any]], key: str) -> float:
+    vals = [float(r[key]) for r in rows if r.get(key) is not None]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def targets(summary: dict[str, Any]) -> list[tuple[str, str, bool]]:
+    """(target, figure, met) for one curriculum directory's summary."""
+    out: list[tuple[str, str, bool]] = []
+    s1 = stage_rows(summary, 1)
+    n = len(s1)
+    g, ref, rnd = mean(s1, "greedy_success"), mean(s1, "reference_actions"), mean(s1, "random_actions")
+    ga = mean(s1, "greedy_actions")
+    out.append(("stage 1 greedy success ≥ 0.9", f"{g:.2f}", g >= 0.9))
+    out.append(("stage 1 mean actions ≤ 1.25 × the reference's", f"{ga / ref:.2f} × ({ga:.2f} / {ref:.2f})",
+                ga <= 1.25 * ref))
+    out.append(("stage 1 mean actions below random's", f"{ga:.2f} < {rnd:.2f}", ga < rnd))
+    peaks = [r["posture_peak_error_deg"] for r in s1 if r.get("posture_peak_error_deg") is not None]
+    within = sum(p <= 10.0 for p in peaks)
+    out.append(("stage 1 posture peak within 10° in ≥ 9 of 10", f"{within} of {n}", within >= 0.9 * n))
+    for number in (2, 3):
+        rows = stage_rows(summary, number)
+        g, ref, rnd = (mean(rows, k) for k in ("greedy_success", "reference_success", "random_success"))
+        out.append((f"stage {number} greedy ≥ 0.8 × the reference's", f"{g:.2f} ≥ {0.8 * ref:.2f}",
+                    g >= 0.8 * ref))
+        out.append((f"stage {number} greedy above random's", f"{g:.2f} vs {rnd:.2f}", g > rnd))
+        if number == 2:
+            k = sum(fig6_chain(r["policy_chain"]) for r in rows)
+            out.append(("stage 2 chain: SaccadeTrack or reach before grab", f"{k} of {len(rows)}",
+                        k == len(rows)))
+            d = sum(int(r.get("distractor_reaches") or 0) for r in rows)
+            out.append(("stage 2 greedy reaches to the window (counted)", f"{d}", True))
+        else:
+            pairs = [fig9_chain(r["policy_chain"]) for r in rows]
+            exact, either = sum(p[0] for p in pairs), sum(p[1] for p in pairs)
+            out.append(("stage 3 chain: ReachGrab, then cond ◁ track(blue) (either composite)",
+                        f"{exact} of {len(rows)} ({either})", exact == len(rows)))
+    unsafe = sum(int(r.get("safety_violations") or 0) for row in summary["rows"] for r in row["stages"] or [])
+    out.append(("0 safety violations", f"{unsafe}", unsafe == 0))
+    cpu = [sum(r["train_seconds"] + r["eval_seconds"] for r in row["stages"]) for row in summary["rows"]
+           if row["stages"]]
+    over = sum(c > 600 for c in cpu)
+    out.append(("one curriculum ≤ 600 s (CPU s of each, in its process)",
+                f"{min(cpu):.0f}–{max(cpu):.0f}, over 600 in {over}", over == 0))
+    failed = [row["trial"] for row in summary["rows"] if row["error"]]
+    if failed:
+        out.append(("trials that failed", ", ".join(map(str, failed)), False))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("dirs", nargs="+", type=Path, help="curriculum directories (with summary.json)")
+    args = parser.parse_args(argv)
+    for d in args.dirs:
+        path = d / "summary.json"
+        try:
+            summary = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            print(f"{path}: cannot read it: {exc}", file=sys.stderr)
+            return 2
+        print(f"## {d} (seeds {summary['seed']}–{summary['seed'] + summary['trials'] - 1}, "
+              f"{summary['wall_seconds']:.0f} s wall)")
+        print("| target | figure | met |\n|---|---|---|")
+        for name, figure, met in targets(summary):
+            print(f"| {name} | {figure} | {'met' if met else '**missed**'} |")
+        print("\n| trial (seed) | stage | greedy | reference | random | program | chain |")
+        print("|---|---|---|---|---|---|---|")
+        for row in summary["rows"]:
+            for r in row["stages"] or []:
+                cells = [f"{r[k + '_success']:.2f} ({r[k + '_actions']:.2f})"
+                         if r.get(k + "_success") is not None else "-"
+                         for k in ("greedy", "reference", "random", "program")]
+                print(f"| {row['trial']} ({row['seed']}) | {r['stage']} {r['name']} | " + " | ".join(cells)
+                      + f" | {r['policy_chain']} |")
+        print()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

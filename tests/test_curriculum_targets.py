@@ -1,0 +1,90 @@
+"""benchmarks/curriculum_targets.py: issue 15's targets read off a curriculum's summary.json.
+
+The chains below are real ones (docs/results.md, seeds 490–499 and 530–539); state labels such as ``X1-``
+are the four-valued predicate values, one letter per predicate in spec order.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import pytest
+from tests_paths import ROOT
+
+spec = importlib.util.spec_from_file_location(
+    "curriculum_targets", ROOT / "benchmarks" / "curriculum_targets.py"
+)
+ct = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(ct)
+
+
+@pytest.mark.parametrize(
+    ("chain", "met"),
+    [
+        ("XXX:reach → X1X:grab", True),  # the hand at the target first
+        ("XXX:SaccadeTrack → 1XX:grab◁reach", True),  # a target fixated first
+        ("XXX:grab → XX-:reach → X1-:SaccadeTrack → 11-:reach◁grab", True),
+        ("XXX:grab◁reach → X0-:grab", False),  # grasped where nothing was fixated or reached
+        ("XXX:grab", False),
+        ("", False),  # no policy at the start
+    ],
+)
+def test_fig6_chain(chain, met):
+    assert ct.fig6_chain(chain) is met
+
+
+@pytest.mark.parametrize(
+    ("chain", "exact", "either"),
+    [
+        ("XXX:ReachGrab → 1XX:cond(saturated)◁track(blue)", True, True),
+        ("XXX:cond(saturated)◁track(blue) → X--:ReachGrab → 10-:cond(saturated)◁track(blue)", True, True),
+        ("XXX:ReachGrab → 1XX:track(blue)◁cond(saturated)", False, True),
+        ("XXX:ReachGrab → 1XX:cond(saturated) → 10X:track(blue)", False, False),  # the laws one by one
+        ("XXX:cond(saturated)◁track(blue)", False, False),  # no ReachGrab: nothing was held
+        ("", False, False),
+    ],
+)
+def test_fig9_chain(chain, exact, either):
+    assert ct.fig9_chain(chain) == (exact, either)
+
+
+def _row(stage, name, greedy, ref, rnd, ga, ra, rnda, chain, **extra):
+    return {"stage": stage, "name": name, "greedy_success": greedy, "reference_success": ref,
+            "random_success": rnd, "greedy_actions": ga, "reference_actions": ra, "random_actions": rnda,
+            "program_success": greedy, "program_actions": ga, "policy_chain": chain, "safety_violations": 0,
+            "distractor_reaches": 0, "train_seconds": 100.0, "eval_seconds": 50.0, **extra}
+
+
+def _summary(stage1_actions: float, stage3_chain: str) -> dict:
+    stages = [
+        _row(1, "SaccadeTrack", 1.0, 1.0, 1.0, stage1_actions, 1.5, 2.4, "XX:track",
+             posture_peak_error_deg=0.0),
+        _row(2, "ReachGrab", 0.98, 1.0, 0.94, 3.0, 3.0, 6.7, "XXX:reach → X1X:grab"),
+        _row(3, "VisualInspect", 0.92, 0.9, 0.88, 2.4, 2.5, 6.0, stage3_chain),
+    ]
+    return {"seed": 7, "trials": 2, "wall_seconds": 1.0,
+            "rows": [{"trial": i, "seed": 7 + i, "error": None, "stages": stages} for i in range(2)]}
+
+
+def test_targets_met_and_missed():
+    paper = "XXX:ReachGrab → 1XX:cond(saturated)◁track(blue)"
+    good = {name: met for name, _, met in ct.targets(_summary(1.7, paper))}
+    assert all(good.values())
+    other = "XXX:ReachGrab → 1XX:track(blue)◁cond(saturated)"
+    bad = {name: met for name, _, met in ct.targets(_summary(2.0, other))}
+    assert not bad["stage 1 mean actions ≤ 1.25 × the reference's"]  # 2.0 > 1.25 × 1.5
+    assert not bad["stage 3 chain: ReachGrab, then cond ◁ track(blue) (either composite)"]
+    assert bad["stage 2 chain: SaccadeTrack or reach before grab"]
+
+
+def test_main_prints_a_table_and_refuses_a_missing_summary(tmp_path, capsys):
+    (tmp_path / "summary.json").write_text(json.dumps(_summary(1.7, "")))
+    assert ct.main([str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    line = ("| stage 3 chain: ReachGrab, then cond ◁ track(blue) (either composite) | 0 of 2 (0) "
+            "| **missed** |")
+    assert line in out
+    assert ct.main([str(tmp_path / "nowhere")]) == 2
+    err = capsys.readouterr().err
+    assert "summary.json: cannot read it" in err and len(err.strip().splitlines()) == 1
