@@ -19,6 +19,10 @@ paper's four-valued predicate states, one letter per predicate in spec order: X 
   ``cond(saturated) ◁ track(blue)``; the figure in brackets counts either composite of cond and
   track(blue) there (``track(blue) ◁ cond`` too).
 
+``--composites`` adds, per trial, stage 3's two composites of cond and track(blue) where the ball is held
+(p_ReachGrab 1) during training: their tries, the tries the MMI paid, and which the frozen chain keeps after
+ReachGrab -- what decides the chain target (docs/results.md, issue 15, tenth revision).
+
 The CPU figure per curriculum is the sum of its stages' training and evaluation seconds, measured in
 the process that ran it (with ``--jobs 2`` and several trials, two curricula shared the two cores).
 """
@@ -127,9 +131,36 @@ def targets(summary: dict[str, Any]) -> list[tuple[str, str, bool]]:
     return out
 
 
+COND_TRACK = "cond(saturated)->left_arm ◁ track(blue)->head"
+TRACK_COND = "track(blue)->head ◁ cond(saturated)->left_arm"
+
+
+def composites(trial_dir: Path) -> dict[str, Any] | None:
+    """Stage 3 of one trial: per composite, tries and paid tries from held states; the one kept."""
+    run = next(iter(sorted(trial_dir.glob("stage-3-*"))), None)
+    if run is None or not (run / "episodes.jsonl").exists():
+        return None
+    counts = {COND_TRACK: [0, 0], TRACK_COND: [0, 0]}
+    held = _index("VisualInspect", "p_ReachGrab")
+    with (run / "episodes.jsonl").open() as fh:
+        for line in fh:
+            for st in json.loads(line)["steps"]:
+                if st["state"][held] == "1" and st["action"] in counts:
+                    counts[st["action"]][0] += 1
+                    counts[st["action"]][1] += st["reward"] > 0
+    chain = json.loads((run / "metrics.json").read_text())["policy_chain"]
+    actions = [c["action"] for c in chain]
+    after = actions[actions.index("ReachGrab") + 1:] if "ReachGrab" in actions else []
+    kept = next((a for a in after if a in counts), None)
+    names = {COND_TRACK: "cond ◁ track(blue)", TRACK_COND: "track(blue) ◁ cond"}
+    return {**{names[k]: v for k, v in counts.items()}, "kept": names.get(kept or "", "neither")}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dirs", nargs="+", type=Path, help="curriculum directories (with summary.json)")
+    parser.add_argument("--composites", action="store_true",
+                        help="stage 3's composites where the ball is held")
     args = parser.parse_args(argv)
     for d in args.dirs:
         path = d / "summary.json"
@@ -153,6 +184,17 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"| {row['trial']} ({row['seed']}) | {r['stage']} {r['name']} | " + " | ".join(cells)
                       + f" | {r['policy_chain']} |")
         print()
+        if args.composites:
+            print("| trial (seed) | cond ◁ track(blue): tries, paid | track(blue) ◁ cond: tries, paid "
+                  "| kept |")
+            print("|---|---|---|---|")
+            for row in summary["rows"]:
+                c = composites(d / f"trial-{row['trial']:02d}") if summary["trials"] > 1 else composites(d)
+                if c is not None:
+                    a, b = c["cond ◁ track(blue)"], c["track(blue) ◁ cond"]
+                    print(f"| {row['trial']} ({row['seed']}) | {a[0]}, {a[1]} | {b[0]}, {b[1]} "
+                          f"| {c['kept']} |")
+            print()
     return 0
 
 

@@ -88,3 +88,21 @@ def test_main_prints_a_table_and_refuses_a_missing_summary(tmp_path, capsys):
     assert ct.main([str(tmp_path / "nowhere")]) == 2
     err = capsys.readouterr().err
     assert "summary.json: cannot read it" in err and len(err.strip().splitlines()) == 1
+
+
+def test_composites_counts_held_tries_and_the_kept_one(tmp_path):
+    run = tmp_path / "stage-3-VisualInspect"
+    run.mkdir()
+    ct_, tc_ = ct.COND_TRACK, ct.TRACK_COND
+    steps = [
+        {"state": "XXX", "action": tc_, "next": "X--", "reward": 0.0},  # nothing held: not counted
+        {"state": "X--", "action": "ReachGrab", "next": "1X-", "reward": 0.0},
+        {"state": "1X-", "action": tc_, "next": "111", "reward": 3.0},
+    ]
+    episodes = [{"steps": steps}, {"steps": [{"state": "1XX", "action": ct_, "next": "10X", "reward": 0.0}]}]
+    (run / "episodes.jsonl").write_text("".join(json.dumps(e) + "\n" for e in episodes))
+    chain = [{"state": "XXX", "action": "ReachGrab"}, {"state": "1XX", "action": tc_}]
+    (run / "metrics.json").write_text(json.dumps({"policy_chain": chain}))
+    got = ct.composites(tmp_path)
+    assert got == {"cond ◁ track(blue)": [1, 0], "track(blue) ◁ cond": [1, 1], "kept": "track(blue) ◁ cond"}
+    assert ct.composites(tmp_path / "elsewhere") is None
