@@ -135,7 +135,9 @@ def test_stage1_saccade_converges_and_track_needs_a_motion_cue():
 
 def test_without_a_cue_track_keeps_the_head_so_saccade_subject_to_track_is_track():
     """Eq. 2 on the head: track's resource is θ_head, so an inferior saccade has no freedom, cue or none
-    (``track_holds_head``); with the setting off the cue-less track lets the saccade run (the old reading)."""
+    (``track_holds_head``), and a law without freedom is not activated: saccade ◁ track is track in the
+    predicates too (p_saccade stays X).  With the setting off the cue-less track lets the saccade run (the
+    old reading)."""
     from dataclasses import replace
 
     session = DexterSession(SETTINGS, 1, PROGRAMS)
@@ -144,9 +146,19 @@ def test_without_a_cue_track_keeps_the_head_so_saccade_subject_to_track_is_track
         home = np.asarray(SETTINGS.head_home)
         composite = "saccade(head)->head ◁ track(motion)->head"
         assert session.body.law_settings.track_holds_head
-        session.execute(composite)
+        result = session.execute(composite)
         assert np.allclose(session.world.snapshot().q[:2], home, atol=0.01)
-        assert session.observe(PROGRAMS["SaccadeTrack"].state)["p_track"] == "-"
+        # the saccade had no freedom: not activated (p_saccade stays X, no reference drawn), as track alone
+        assert session.observe(PROGRAMS["SaccadeTrack"].state) == {"p_saccade": "X", "p_track": "-"}
+        assert session.body.memory.saccade_ref is None
+        assert [c["engaged"] for c in result["controllers"]] == [True, False]  # primary (track) first
+        # track subject to saccade is a saccade: it moves the head, and the track it carries is not activated
+        result = session.execute("track(motion)->head ◁ saccade(head)->head")
+        ref = session.body.memory.saccade_ref
+        assert ref is not None and np.linalg.norm(ref - home) > 0.05
+        assert session.observe(PROGRAMS["SaccadeTrack"].state)["p_saccade"] == "1"
+        assert [c["engaged"] for c in result["controllers"]] == [True, False]
+        session.reset(first_seed(session, "absent"))
         session.body.law_settings = replace(session.body.law_settings, track_holds_head=False)
         session.execute(composite)
         ref = session.body.memory.saccade_ref

@@ -142,6 +142,23 @@ def test_indirect_laws_are_never_paid():
     assert events(STAGE3, "1XX", "11X", cond) == []
 
 
+def test_a_member_without_freedom_asserts_no_event():
+    """track ◁ saccade: the superior saccade takes the head, track (inferior) has no freedom; if the
+    saccade happens to centre the cue, track's 0 -> 1 is the saccade's doing and pays nothing.  The same
+    track engaged, or a record without the flag (older runs), is an event."""
+    def both(track_engaged):
+        res = composite(("saccade", "head", "saccade(head)->head", None),
+                        ("track", "motion", "track(motion)->head", "ball"))
+        res["controllers"][0]["engaged"] = True
+        if track_engaged is not None:
+            res["controllers"][1]["engaged"] = track_engaged
+        return res
+
+    assert events(STAGE1, "10", "11", both(False)) == []
+    assert [e.configuration for e in events(STAGE1, "10", "11", both(True))] == ["track(motion)->head"]
+    assert [e.configuration for e in events(STAGE1, "10", "11", both(None))] == ["track(motion)->head"]
+
+
 def test_stage2_see_then_grasp_pays_1_then_2_on_the_same_entity():
     cat = Catalogs()
     got = pay_events(cat, events(STAGE2, ALL_X, "1XX", saccade_track("ball")))

@@ -139,8 +139,10 @@ class EpisodicSession:
         ex = self.runtime.execute(bound)
         self.sim_steps += ex.sim_steps
         controllers = [  # per member (primary first): what the MMI reads (dedsctl/learning/mmi.py)
-            {"controller": c.name, "law": c.law, "input": list(c.input), "bound": b.name, "entity": e}
-            for c, b, e in zip(parsed.controllers, bound.controllers, self.acted_on(bound), strict=True)
+            {"controller": c.name, "law": c.law, "input": list(c.input), "bound": b.name, "entity": e,
+             "engaged": free}
+            for c, b, e, free in zip(parsed.controllers, bound.controllers, self.acted_on(bound), ex.engaged,
+                                     strict=True)
         ]
         return {"converged": ex.converged, "quiescent": ex.quiescent, "sim_steps": ex.sim_steps,
                 "controllers": controllers}

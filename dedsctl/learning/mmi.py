@@ -2,9 +2,12 @@
 
 * **Control transition event m_i**: a controller c_i of the action just run whose feedback is
   ``direct`` in its spec moved its own predicate from ≠ 1 to 1 (before/after the action, as the session
-  observed them).  ``indirect`` laws (saccade, reach, cond: a model or a kinematic transform) are never
-  paid, whatever their predicates do.  A *program* run as an action (spec ``programs:``, feedback
-  ``direct`` by default) is itself a controller: its event is its predicate (its goal's outcome) reaching 1.
+  observed them).  A member its composite left no freedom (``engaged`` false in the session's record:
+  eq. 2 projected its whole task away) caused nothing and asserts no event, whatever its predicate did
+  (track ◁ saccade: a saccade that happens to centre the cue is the saccade's doing).  ``indirect`` laws
+  (saccade, reach, cond: a model or a kinematic transform) are never paid, whatever their predicates do.
+  A *program* run as an action (spec ``programs:``, feedback ``direct`` by default) is itself a
+  controller: its event is its predicate (its goal's outcome) reaching 1.
 * **Entity**: what the controller acted on, measured by the session from the simulated state (the object
   whose blob track converged on, the body grab holds, ...).  A program's event acts on the entity of the
   inner event that brought its goal to 1.  An event without a measured entity is recorded and paid 0.
@@ -129,9 +132,9 @@ def control_events(
     """The events of one action, in time order (a program's inner events before its own).
 
     ``result`` is what the session's ``execute`` returned: ``controllers`` (per member of a composite:
-    its law, written input, bound name and entity) or, for a program, ``program`` and its inner
-    ``steps`` (each with ``state``, ``next`` and its own ``result``); ``programs`` maps a program's name
-    to an object with ``state`` (its bindings) and ``goal``.
+    its law, written input, bound name, entity and whether it was engaged -- absent: engaged) or, for a
+    program, ``program`` and its inner ``steps`` (each with ``state``, ``next`` and its own ``result``);
+    ``programs`` maps a program's name to an object with ``state`` (its bindings) and ``goal``.
     """
     if "program" in result:
         name = str(result["program"])
@@ -154,7 +157,7 @@ def control_events(
     for c in result.get("controllers", ()):
         law = str(c["law"])
         pred = _law_predicate(bindings, law, c["input"])
-        if is_direct(feedback, law) and _rose(before, after, pred):
+        if c.get("engaged", True) and is_direct(feedback, law) and _rose(before, after, pred):
             assert pred is not None
             out.append(ControlEvent(str(c["bound"]), c.get("entity"), depth, True, pred))
     return out

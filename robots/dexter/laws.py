@@ -21,7 +21,11 @@ Before a law is activated in an episode its predicate reads X (each stage starts
 except that track reads 1 when its feature is already centred in both images *before the robot has
 activated any law* (the experimenter can present it so: the exogenous case of stage 3; a feature
 centred later by another law, e.g. cond, is not track's doing); once activated it reads −, 0 or 1 (the
-own-predicate rule).  The observed 1 is a tolerance on the measured error at the end of the
+own-predicate rule).  A law that its composite leaves no freedom (``engaged`` False: an inferior head law
+under a superior one, eq. 2 projects its whole task away) is not activated by that action: it moves
+nothing, so it learns nothing of its φ -- its predicate keeps what it read, X if it never ran, and a
+saccade draws no new reference.  So ``saccade ◁ track`` is track and ``track ◁ saccade`` is saccade, in
+the predicates as in the motion.  The observed 1 is a tolerance on the measured error at the end of the
 settling period; the runtime stops a law at its convergence *event* (φ̇ ≥ ε on the normalised φ).
 """
 
@@ -47,7 +51,8 @@ QUADRATIC = QuadraticPotential()
 
 
 class DexterLaw(Law):
-    """Shared plumbing: the body's columns and memory, X before activation."""
+    """Shared plumbing: the body's columns and memory, X before activation (a law without freedom in its
+    composite is not activated: see the module's docstring)."""
 
     body: DexterBody
 
@@ -56,7 +61,8 @@ class DexterLaw(Law):
         return (self.kind, self.binding.inputs)
 
     def activate(self, state: DexterState, command: DexterCommand) -> None:  # type: ignore[override]
-        self.body.memory.activated.add(self.key)
+        if self.engaged:
+            self.body.memory.activated.add(self.key)
 
     def rows(self, resource: str, block: Array) -> Array:
         """``block`` (m × resource joints) placed in the robot's joint space."""
@@ -78,18 +84,23 @@ class Saccade(DexterLaw):
 
     def activate(self, state: DexterState, command: DexterCommand) -> None:  # type: ignore[override]
         super().activate(state, command)
-        self.body.memory.saccade_ref = self.body.sample_saccade()
+        if self.engaged:  # a saccade that cannot move draws nothing: the last reference stands
+            self.body.memory.saccade_ref = self.body.sample_saccade()
 
     def jacobian(self, state: DexterState, command: DexterCommand) -> Array:  # type: ignore[override]
         return self.rows("head", np.eye(2))
 
     def term(self, state: DexterState, command: DexterCommand, dt: float) -> TaskTerm:  # type: ignore[override]
         s = self.body.law_settings
+        if not self.engaged or self.body.memory.saccade_ref is None:
+            return TaskTerm(self.jacobian(state, command), np.zeros(2))  # projected away in any case
         err = self.body.memory.saccade_ref - command.q_ref[self.body.cols["head"]]
         step = np.clip(s.saccade_gain * err * dt, -s.head_rate * dt, s.head_rate * dt)
         return TaskTerm(self.jacobian(state, command), step)
 
-    def measured_potential(self, state: DexterState, command: DexterCommand) -> float:  # type: ignore[override]
+    def measured_potential(self, state: DexterState, command: DexterCommand) -> float | None:  # type: ignore[override]
+        if self.body.memory.saccade_ref is None:
+            return None
         return QUADRATIC.value(self.body.memory.saccade_ref - state.q[self.body.cols["head"]])
 
     @classmethod
