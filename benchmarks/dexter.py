@@ -7,7 +7,8 @@
     python benchmarks/dexter.py profile --stages 1 --episodes 6 --eval-episodes 6   # cProfile of a stage
     python benchmarks/dexter.py sequence --episodes 8 --mode table \
         --actions "grab ◁ reach; SaccadeTrack; reach; grab"   # fixed stage-2 actions, per presentation
-    python benchmarks/dexter.py inspect --episodes 20   # stage 3: each law action once the ball is held
+    python benchmarks/dexter.py inspect --episodes 20 [--reachgrab C/trial-01/stage-2-ReachGrab]
+                                                    # stage 3: each law action once the ball is held
 
 ``programs`` runs, per stage, ``--episodes`` *achievable* seeded episodes (the experimenter's draw is
 made first; episodes that do not present what the goal needs are skipped and counted) with the
@@ -23,12 +24,13 @@ reach`` stand for the left arm's and hand's laws) in ``--episodes`` achievable e
 presentation ``--mode`` (table or handed), stopping at a grasp, and prints each episode's states, the
 entity each action acted on, the largest fingertip force and how far the arm's position reference
 stands ahead of its joints after each action, then how many episodes ended in a grasp.
-``inspect`` takes stage 3's table presentations in which the reference ReachGrab holds the ball and
-runs, from that same held state (the same episode seeds for every action), each of stage 3's four law
-actions once: per action, the episodes in which track(blue) reached 1 (the MMI's paid event), the end
-states, how often the action ended at its primary's convergence event, and the simulated seconds it
-took -- the figures behind docs/results.md's account of why the two composites of cond and
-track(blue) pay alike here and differ only in time.
+``inspect`` takes stage 3's table presentations in which the reference ReachGrab (or, with
+``--reachgrab``, a curriculum's learned one) holds the ball, prints how far the grasp turned the ball's
+blue patch, and runs, from that same held state (the same episode seeds for every action), each of
+stage 3's four law actions once: per action, the episodes in which track(blue) reached 1 (the MMI's
+paid event), the end states, how often the action ended at its primary's convergence event, and the
+simulated seconds it took -- the figures behind docs/results.md's account of why the two composites of
+cond and track(blue) pay alike here and differ only in time, and of learned grasps that roll the ball.
 """
 
 from __future__ import annotations
@@ -279,9 +281,14 @@ STAGE3_LAWS = (
 )
 
 
-def inspect_figures(episodes: int, seed: int) -> None:
+def inspect_figures(episodes: int, seed: int, reachgrab: Path | None = None) -> None:
     settings = load_settings(DEXTER / "robot.yaml")
     programs = load_programs(DEXTER / "programs.yaml")
+    if reachgrab is not None:  # a stage-2 run: its learned ReachGrab, and the SaccadeTrack it ran
+        from dedsctl.learning.programfile import read_program
+
+        programs = {**programs, "ReachGrab": read_program(reachgrab / "program.json"),
+                    "SaccadeTrack": read_program(reachgrab.parent / "stage-1-SaccadeTrack" / "program.json")}
     prog = programs["VisualInspect"]
     goal = [b.name for b in prog.state].index(prog.goal)
     session = DexterSession(settings, 3, programs)
@@ -291,16 +298,28 @@ def inspect_figures(episodes: int, seed: int) -> None:
         st = session.observe(prog.state)
         return "".join(st[b.name] for b in prog.state)
 
-    held_seeds: list[int] = []  # episodes whose table presentation the reference ReachGrab grasps
-    ep = 0
-    while len(held_seeds) < episodes:
+    held_seeds: list[int] = []  # episodes whose table presentation ReachGrab grasps
+    turned: list[float] = []  # how far the grasp turned the patch's normal (the ball's +x axis), degrees
+    ep = tables = 0
+    while len(held_seeds) < episodes and tables < 4 * episodes:
         ep_seed = seed * 100_000 + ep
         ep += 1
         if session.reset(ep_seed).mode != "table":
             continue
+        tables += 1
+        normal = session.world.snapshot().ball_rot[:, 0].copy()
         if session.run_program("ReachGrab")["outcome"] == "1" and code()[goal] != "1":
             held_seeds.append(ep_seed)
-    print(f"{episodes} table presentations held by ReachGrab (of the first {ep} seeds from {seed * 100_000})")
+            now = session.world.snapshot().ball_rot[:, 0]
+            turned.append(float(np.degrees(np.arccos(np.clip(normal @ now, -1.0, 1.0)))))
+    if not held_seeds:
+        print(f"ReachGrab held none of {tables} table presentations")
+        session.close()
+        return
+    print(f"{len(held_seeds)} of {tables} table presentations held by ReachGrab "
+          f"({'reference' if reachgrab is None else reachgrab}); the grasp turned the patch's normal by a "
+          f"median {np.median(turned):.0f}° (over 45° in {sum(t > 45 for t in turned)})")
+    episodes = len(held_seeds)
     for action in STAGE3_LAWS:
         paid = converged = 0
         seconds, ends = [], Counter()
@@ -338,6 +357,8 @@ def main() -> None:
     ap.add_argument("--cap", type=int, default=None, help="actions per episode (default: the program's, 20)")
     ap.add_argument("--actions", default="SaccadeTrack; reach; grab", help="sequence: ';'-separated actions")
     ap.add_argument("--mode", choices=["table", "handed"], default=None, help="sequence: the presentations")
+    ap.add_argument("--reachgrab", type=Path, default=None,
+                    help="inspect: a curriculum's stage-2 run directory whose learned ReachGrab to use")
     args = ap.parse_args()
     if args.what == "perf":
         perf_figures(args.seed)
@@ -347,7 +368,7 @@ def main() -> None:
         actions = [_stage2_action(a) for a in args.actions.split(";")]
         sequence_figures(actions, args.episodes, args.mode, args.seed)
     elif args.what == "inspect":
-        inspect_figures(args.episodes, args.seed)
+        inspect_figures(args.episodes, args.seed, args.reachgrab)
     elif args.what == "programs":
         programs_figures(args.stages, args.episodes, args.policy, args.seed, args.cap)
     else:
