@@ -1,8 +1,11 @@
-"""A short on-line learning run in PyBullet: every run file is written, the greedy gait turns ccw.
+"""On-line learning runs in PyBullet: a short one writes every run file; the README's main job (1500
+transitions, seed 0) learns the ccw turn.
 
-About a minute and a half on the 2-core machine (≈4 transitions/s); skipped when pybullet is absent.
-300 transitions are too few for pure Q-learning to find the central gait cycle reliably (it needs
-≈400 with the paper's schedule), so this run also plans on the empirical model every 20 steps.
+The short run (300 transitions, planning on the empirical model every 20 steps) checks the pipeline,
+not the learning: on a fresh environment of 2026-12-24 its frozen policy turned in 1 of seeds 0–2 (seed
+0: 0.008 rad/step; it turned at main f185f57 in the environment before), so 300 transitions are too few
+to assert the turn.  The turn is asserted on the main job's run, about 2.5 minutes on the 2-core machine
+(0.39 rad/step measured).  Both skip when pybullet is absent.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from click.testing import CliRunner  # noqa: E402
 from dedsctl.cli import main  # noqa: E402
 
 
-def test_short_pybullet_run_learns_to_turn_ccw(tmp_path, quadruped_path):
+def test_short_pybullet_run_writes_every_file_and_stays_safe(tmp_path, quadruped_path):
     out = tmp_path / "run"
     args = [
         "learn",
@@ -53,6 +56,17 @@ def test_short_pybullet_run_learns_to_turn_ccw(tmp_path, quadruped_path):
     s = json.loads((out / "metrics.json").read_text())["summary"]
     assert s["steps"] == 300 and s["evaluation_steps"] == 60
     assert s["safety_violations"] == 0
+
+
+def test_the_main_job_learns_to_turn_ccw(tmp_path, quadruped_path):
+    """run.sh main's learning run: 1500 transitions, seed 0, the defaults."""
+    out = tmp_path / "learn"
+    args = ["learn", "--robot", "quadruped", "--spec", str(quadruped_path), "--task", "turn-ccw",
+            "--steps", "1500", "--seed", "0", "--out", str(out), "-q"]
+    r = CliRunner().invoke(main, args, catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    s = json.loads((out / "metrics.json").read_text())["summary"]
+    assert s["steps"] == 1500 and s["safety_violations"] == 0
     # the greedy (frozen) policy turns counter-clockwise, measured in physics and on the learnt model
     assert s["eval_yaw_per_step"] > 0.1
     assert s["policy_rad_per_step_on_model"] > 0.1
