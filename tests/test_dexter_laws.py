@@ -81,28 +81,6 @@ def test_a_hand_closed_on_the_way_down_stops_pushing_and_the_ball_can_still_be_g
     assert session.observe(state)["p_grab"] == "1"
 
 
-def test_a_reach_to_the_unreachable_window_converges_short_of_it(stage2):
-    """Nothing graspable: SaccadeTrack fixates the window, beyond the arm's workspace.  The reach ends at
-    its convergence event with the hand short of the clipped target, and p_reach reads 1 (φ̇ ≥ ε: "Dexter
-    was observed reaching to ... the window and was unable to complete a successful grasp"); the empty
-    grab after it leaves p_reach at 1 and reads −."""
-    session = stage2
-    state = PROGRAMS["ReachGrab"].state
-    session.reset(first_seed(session, "absent"))
-    session.execute("SaccadeTrack")
-    snap = session.world.snapshot()
-    target = session.body.reach_target(snap)
-    assert target is not None and session.body.beyond_workspace(target)  # the window
-    result = session.execute("reach(left_arm)->left_arm")
-    snap = session.world.snapshot()
-    assert result["converged"]
-    short = np.linalg.norm(session.body.reach_target(snap) - snap.hand_pos)
-    assert short > session.body.law_settings.reach_tol
-    assert session.observe(state)["p_reach"] == "1"
-    session.execute("grab(left_hand)->left_hand")
-    assert session.observe(state)["p_reach"] == "1" and session.observe(state)["p_grab"] == "-"
-
-
 def test_an_empty_grab_has_no_reference_and_opens_the_hand(stage2):
     session = stage2
     session.reset(1)

@@ -1,8 +1,6 @@
 """p_reach from constructed measured states (no physics): X before reach ran, − when the Cartesian stream
-reports no target now, 1 with the hand at the target it reports now, or -- for a target beyond the arm's
-workspace only -- where the last arm action, a reach towards that target, ended at its convergence event;
-else 0.  A hand resting where a reach towards another target ended reads 0 (issue 15: a stale rest point
-read 1 and aliased "hand at the ball")."""
+reports no target now, 1 with the hand at the target it reports now, else 0 -- nothing remembered enters
+(issue 15: a hand resting where an earlier reach ended read 1 and aliased "hand at the ball")."""
 
 from __future__ import annotations
 
@@ -35,10 +33,8 @@ def measured(body: DexterBody, hand, seen: dict[str, np.ndarray]) -> NS:
     return NS(stereo=stereo, blobs={"saturated": blobs}, hand_pos=np.asarray(hand, float))
 
 
-def activate(body: DexterBody, rest=None) -> None:
-    """reach has run this episode; ``rest``: the target its last convergence event was towards."""
+def activate(body: DexterBody) -> None:
     body.memory.activated.add(("reach", INPUTS))
-    body.memory.reach_rest = None if rest is None else np.asarray(rest, float)
 
 
 BALL = np.array([0.45, 0.08, 0.731])
@@ -85,45 +81,14 @@ def test_the_reference_is_the_stimulus_nearest_the_image_centres(body):
     assert Reach.observe(body, INPUTS, measured(body, target, seen)) is P.CONVERGED
 
 
-WINDOW = np.array([2.2, -0.8, 1.45])
-
-
 def test_an_unreachable_reference_is_measured_clipped_and_a_hand_short_of_it_reads_zero(body):
     """The window (out of reach): the reference is its location clipped to the arm's workspace sphere; a
-    hand 30 cm short of it (on the table) reads 0 when no reach converged towards it."""
+    hand stuck 30 cm short of it (on the table) reads 0 -- it converged, but not to this reference."""
     activate(body)
-    clipped = body.clip_to_workspace(WINDOW)
+    window = np.array([2.2, -0.8, 1.45])
+    clipped = body.clip_to_workspace(window)
     *shoulder, radius = body.law_settings.workspace
     assert np.isclose(np.linalg.norm(clipped - np.asarray(shoulder)), radius)
-    assert body.beyond_workspace(clipped) and not body.beyond_workspace(BALL)
-    assert Reach.observe(body, INPUTS, measured(body, clipped, {"window": WINDOW})) is P.CONVERGED
+    assert Reach.observe(body, INPUTS, measured(body, clipped, {"window": window})) is P.CONVERGED
     short = clipped + np.array([-0.1, 0.3, -0.28])
-    assert Reach.observe(body, INPUTS, measured(body, short, {"window": WINDOW})) is P.DESCENDING
-
-
-def test_a_reach_converged_short_of_an_unreachable_target_reads_one_wherever_the_arm_sagged(body):
-    """φ̇ ≥ ε is the paper's 1: the last arm action was a reach towards the clipped window that ended at
-    its convergence event, so p_reach = 1 with the hand 10 cm short (or wherever the stretched arm has
-    sagged since); re-triangulation noise of a few mm keeps it, another target does not."""
-    clipped = body.clip_to_workspace(WINDOW)
-    short = clipped + np.array([-0.08, 0.03, -0.05])
-    activate(body, rest=clipped)
-    assert Reach.observe(body, INPUTS, measured(body, short, {"window": WINDOW})) is P.CONVERGED
-    sagged = short + np.array([0.0, 0.0, -0.2])
-    assert Reach.observe(body, INPUTS, measured(body, sagged, {"window": WINDOW})) is P.CONVERGED
-    noisy = body.clip_to_workspace(WINDOW + np.array([0.0, 0.005, 0.0]))
-    activate(body, rest=noisy)
-    assert Reach.observe(body, INPUTS, measured(body, short, {"window": WINDOW})) is P.CONVERGED
-    activate(body, rest=clipped + np.array([0.0, 0.2, 0.0]))  # a reach towards somewhere else converged
-    assert Reach.observe(body, INPUTS, measured(body, short, {"window": WINDOW})) is P.DESCENDING
-    activate(body)  # another arm action since: the event no longer holds the arm
-    assert Reach.observe(body, INPUTS, measured(body, short, {"window": WINDOW})) is P.DESCENDING
-
-
-def test_a_reach_stopped_short_of_a_target_within_reach_reads_zero(body):
-    """A target within the workspace (the ball): a reach that stopped short of it was held back (a
-    fingertip on the ball), whatever its φ̇ did -- the state must not read "at the ball" there."""
-    activate(body, rest=BALL)
-    above = BALL + np.array([0.0, 0.0, 0.06])
-    assert Reach.observe(body, INPUTS, measured(body, above, {"ball": BALL})) is P.DESCENDING
-    assert Reach.observe(body, INPUTS, measured(body, BALL, {"ball": BALL})) is P.CONVERGED
+    assert Reach.observe(body, INPUTS, measured(body, short, {"window": window})) is P.DESCENDING
