@@ -47,9 +47,6 @@ class EpisodeMemory:
     saccade_ref: Array | None = None
     reach_target: Array | None = None
     reach_entity: str | None = None  # the sensor entity reach's target was triangulated from
-    # the target reach descended towards when its convergence event (φ̇ ≥ ε) ended the last arm action;
-    # None once any other arm action starts, or after a reach that ended still descending
-    reach_rest: Array | None = None
 
 
 @dataclass
@@ -158,27 +155,6 @@ class DexterBody(Body):
         if blob is None:
             return None
         return self.clip_to_workspace(state.stereo.triangulate(blob.u))
-
-    def reach_converged(self, target: Array, hand: Array) -> bool:
-        """p_reach = 1 for ``target`` and a hand at ``hand``: the hand within ``reach_tol`` of the target
-        (φ at its minimum), or the target lies beyond the arm's workspace (clipped onto its sphere: the
-        window) and the last arm action was a reach towards it (within ``2 waypoint_tol``, the
-        re-triangulation noise ``Reach._refine`` allows) that ended at its convergence event.  The paper's
-        1 is φ̇ ≥ ε, an attractor reached, and for a target the arm cannot reach the attractor is where the
-        arm stops, short of it.  Not judged by the hand's position then: an arm stretched to its limit
-        sags once its references are held."""
-        s = self.law_settings
-        if float(np.linalg.norm(target - hand)) <= s.reach_tol:
-            return True
-        rest = self.memory.reach_rest
-        return (rest is not None and self.beyond_workspace(target)
-                and float(np.linalg.norm(target - rest)) <= 2 * s.waypoint_tol)
-
-    def beyond_workspace(self, target: Array) -> bool:
-        """Whether ``target`` (a clipped reach target) lies on the workspace sphere: its stimulus is out of
-        the arm's reach."""
-        *shoulder, radius = self.law_settings.workspace
-        return float(np.linalg.norm(np.asarray(target) - np.asarray(shoulder))) >= radius - 1e-6
 
     def clip_to_workspace(self, x: Array) -> Array:
         """``x``, or its projection onto the sphere the arm reaches around its shoulder."""

@@ -11,8 +11,7 @@ observes its predicate from a snapshot:
   feature is not in both images, 1 when the cyclopean image point is within ``track_tol`` px.
 * reach -- φ = (remaining path length)² (m²); Jacobian J_m (3 position + 3 orientation rows of the
   arm); − when the Cartesian stream reports no target now, 1 with the hand within ``reach_tol`` of the
-  target it reports now or still resting where a reach towards that same target ended at its
-  convergence event (φ̇ ≥ ε short of a target the arm cannot reach), else 0.
+  target it reports now, else 0.
 * grab -- φ = ‖f_ref − f_tips‖² / f_ref²; Jacobian −K I₂ on the fingers; − unless both tips press
   on the same body, 1 within ``grab_tol`` N of the reference.
 * cond -- φ = max(φ_cond, floor) / floor (≥ 1); Jacobian J_m as reach; − without a held, visible
@@ -32,7 +31,7 @@ settling period; the runtime stops a law at its convergence *event* (φ̇ ≥ ε
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,7 +39,6 @@ from numpy.typing import NDArray
 from dedsctl.control.controller import TaskTerm
 from dedsctl.control.law import Law, register_law
 from dedsctl.control.potentials import QuadraticPotential
-from dedsctl.control.predicates import ConvergenceMonitor
 from dedsctl.control.predicates import PredicateValue as P
 from dedsctl.control.vision import floored_conditioning
 
@@ -180,11 +178,6 @@ class Track(DexterLaw):
 class ArmLaw(DexterLaw):
     """A Cartesian task on the left hand: 3 position rows and 3 rows holding the grasp orientation."""
 
-    def activate(self, state: DexterState, command: DexterCommand) -> None:  # type: ignore[override]
-        super().activate(state, command)
-        if self.engaged:  # the arm moves: an earlier reach's convergence event no longer holds it
-            self.body.memory.reach_rest = None
-
     def jacobian(self, state: DexterState, command: DexterCommand) -> Array:  # type: ignore[override]
         return self.rows("left_arm", state.arm_jacobian)
 
@@ -213,29 +206,10 @@ class Reach(ArmLaw):
 
     potential = QUADRATIC
 
-    def __init__(self, body: DexterBody, binding: Any, execution: Any) -> None:
-        super().__init__(body, binding, execution)
-        # φ̇ of this reach whether it is the composite's primary or not (the runtime feeds only the
-        # primary's monitor, to end the action): what deactivate judges the convergence event by
-        self.descent = ConvergenceMonitor(execution.conv_eps, execution.conv_window,
-                                          min_time=execution.min_time, relative=execution.conv_relative)
-        self.clock = 0.0
-        self.primary = False
-
-    def converged(self, t: float, state: DexterState, command: DexterCommand) -> P:  # type: ignore[override]
-        self.primary = True  # the runtime feeds the primary's own monitor after every tick
-        return super().converged(t, state, command)
-
     def activate(self, state: DexterState, command: DexterCommand) -> None:  # type: ignore[override]
-        self.target = self.body.reach_target(state)
-        # judged before ArmLaw.activate forgets the last reach's convergence event
-        converged = self.target is not None and self.body.reach_converged(self.target, state.hand_pos)
         super().activate(state, command)
-        self.descent.reset()
-        self.clock = 0.0
-        self.primary = False
-        if self.engaged:
-            self.body.memory.reach_target = self.target
+        self.target = self.body.reach_target(state)
+        self.body.memory.reach_target = self.target
         self.samples: list[Array] = []
         blob = self.body.select_blob(state, self._feature)
         # the entity whose blob the target is triangulated from, as the sensor saw it now (the MMI's and
@@ -244,24 +218,10 @@ class Reach(ArmLaw):
         if self.target is not None and blob is not None:
             self.samples.append(state.stereo.triangulate(blob.u))
             self._aim(self.target)
-            if converged:
-                # already converged (p_reach = 1: at the target, or resting where the arm stops short of
-                # it): φ is at its attractor, so the controller descends straight from here instead of
-                # lifting the hand over the object (or the unreachable target) and back down
+            if np.linalg.norm(self.target - state.hand_pos) <= self.body.law_settings.reach_tol:
+                # already at the target (p_reach = 1): φ is at its minimum and its gradient ~0, so the
+                # controller holds the hand there instead of lifting it over the object and back down
                 self.waypoints = [self.target]
-
-    def deactivate(self, state: DexterState, command: DexterCommand) -> None:  # type: ignore[override]
-        """A reach towards a target beyond the arm's workspace that ended at its convergence event
-        leaves that target in the episode's memory (p_reach reads 1 while the target stays:
-        :meth:`DexterBody.reach_converged`).  Only there: for such a target φ's attractor is where the arm
-        stops, short of it; a reach stopped short of a target *within* the workspace was held back by
-        contact (a fingertip on the ball, the table) and reads 0, so the state does not read "at the
-        ball" for a hand blocked on top of it."""
-        super().deactivate(state, command)
-        event = (self.monitor if self.primary else self.descent).predicate()
-        if (self.engaged and self.target is not None and event is P.CONVERGED
-                and self.body.beyond_workspace(self.target)):
-            self.body.memory.reach_rest = np.array(self.target, dtype=float)
 
     @property
     def _feature(self) -> str:
@@ -292,8 +252,6 @@ class Reach(ArmLaw):
             self._refine(state)
         if len(self.waypoints) > 1 and np.linalg.norm(self.waypoints[0] - state.hand_pos) < s.waypoint_tol:
             self.waypoints.pop(0)
-        self.clock += dt
-        self.descent.add(self.clock, self.measured_potential(state, command))
         err = self.waypoints[0] - state.hand_pos
         dist = float(np.linalg.norm(err))
         dx = err * min(1.0, s.hand_speed * dt / dist) if dist > 0 else err
@@ -309,18 +267,18 @@ class Reach(ArmLaw):
 
     @classmethod
     def observe(cls, body: DexterBody, inputs: tuple[str, ...], state: DexterState) -> P:  # type: ignore[override]
-        """The current Cartesian reference is the location the stream reports *now* (the reach feature's
-        stimulus nearest the image centres, triangulated, clipped to the workspace: what SaccadeTrack's
-        track keeps centred); − without one; 1 with the hand within ``reach_tol`` of it, or still where a
-        reach towards this same reference ended at its convergence event (the paper's 1 is φ̇ ≥ ε: at the
-        unreachable window the arm's attractor is where it stops, short of it); else 0.  A hand resting
-        where a reach towards another reference ended (a ball since knocked away) reads 0."""
+        """From the measured state alone: the current Cartesian reference is the location the stream
+        reports *now* (the reach feature's stimulus nearest the image centres, triangulated, clipped to
+        the workspace: what SaccadeTrack's track keeps centred); − without one, 1 with the hand within
+        ``reach_tol`` of it, else 0.  Nothing remembered enters: a hand resting where an earlier reach
+        ended (at the window, at a ball since knocked away) reads 0, not 1."""
         if not cls._activated(body, inputs):
             return P.UNKNOWN
         target = body.reach_target(state)
         if target is None:
             return P.NO_REFERENCE
-        return P.CONVERGED if body.reach_converged(target, state.hand_pos) else P.DESCENDING
+        at = float(np.linalg.norm(target - state.hand_pos)) <= body.law_settings.reach_tol
+        return P.CONVERGED if at else P.DESCENDING
 
 
 @register_law("cond")
