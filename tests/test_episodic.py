@@ -24,6 +24,7 @@ from dedsctl.learning.episodic import (
     greedy_policy,
     presentation_strata,
     q_update,
+    repeatable,
     spec_feedback,
     stuck_actions,
     train,
@@ -349,6 +350,23 @@ def test_frozen_policy_reads_tries_stuck_actions_and_the_span_off_the_episodes()
     # 1X: B's second try is worth 2 · 0.25 · (1 − 1/√2) ≈ 0.146 > 0.1; XX: equal tries, Q decides
     assert frozen_policy(q, eps, EpisodicSettings()) == {"XX": B, "1X": B}
     assert frozen_policy(q, eps, EpisodicSettings(lcb_c=0.0)) == {"XX": B, "1X": A}
+
+
+def test_repeatable_states_are_the_policy_states_whose_action_is_not_stuck():
+    """A frozen program takes its action again after it left the state unchanged only where that action
+    left the state in more than 1/cap of its tries (it may leave on a later try); a stuck one, or the
+    policy's other states' actions, are not repeated."""
+    def step(s, a, y):
+        return {"state": s, "action": a, "next": y}
+
+    steps = [step("1X", A, "1X")] * 3 + [step("1X", A, "11")]  # leaves in 1 of 4: not stuck at cap 20
+    steps += [step("0-", B, "0-")] * 21 + [step("0-", B, "1-")]  # 1 of 22: stuck
+    steps += [step("X-", A, "0-")]  # always leaves
+    eps = [NS(steps=steps)]
+    policy = {"1X": A, "0-": B, "X-": A, "XX": B}  # XX: never tried from there (not stuck either)
+    assert repeatable(policy, eps, cap=20) == {"1X", "X-", "XX"}
+    assert repeatable(policy, eps, cap=4) == {"X-", "XX"}  # 1 of 4 ≤ 1/4: stuck at a cap of 4
+    assert repeatable({"0-": A}, eps, cap=20) == {"0-"}  # A was never tried at 0-
 
 
 class Flaky(ChainWorld):

@@ -224,6 +224,50 @@ def test_a_learned_program_stops_when_an_action_leaves_its_state_unchanged(tmp_p
     assert not load_programs(PROGRAMS)["SaccadeTrack"].stop_unchanged  # the paper's loop stays a loop
 
 
+class Retrying(Scripted):
+    """The saccade leaves 1- only on its third try (the cue comes into view)."""
+
+    def observe(self, preds):
+        return {"p_saccade": "1", "p_track": "1" if self.executed >= 3 else "-"}
+
+
+def test_a_learned_program_repeats_an_action_that_was_not_stuck_in_training(tmp_path, stage1):
+    """``repeat`` (written from the training episodes): at 1- the saccade left the state in 1 of its 2
+    tries, so the program takes it again after a try that left 1- as it was, and reaches its goal on the
+    third; without the entry it stops after the first.  A stuck action is not listed."""
+    def step(s, a, y):
+        return {"state": s, "action": a, "next": y, "reward": 0.0}
+
+    eps = [NS(steps=[step("1-", SACCADE, "1-"), step("1-", SACCADE, "11")]),
+           NS(steps=[step("X-", TRACK, "X-")] * 25)]
+    res = NS(greedy={"1-": SACCADE, "X-": TRACK}, goal_outcomes={"-": 1, "0": 0, "1": 1}, episodes=eps)
+    path = write_program(tmp_path / "program.json", stage1, res)
+    assert json.loads(path.read_text())["repeat"] == ["1-"]
+    prog = read_program(path)
+    assert prog.repeat == {"1-"}
+    out = Retrying(prog).run_program("SaccadeTrack")
+    assert (out["actions"], out["outcome"]) == (3, "1")
+    assert Retrying(read_program(write_program(tmp_path / "p2.json", stage1, result({"1-": SACCADE})))
+                    ).run_program("SaccadeTrack")["actions"] == 1  # no episodes, no repeat: stops
+
+
+@pytest.mark.parametrize(
+    ("repeat", "message"),
+    [('"1-"', "repeat must be a list of policy states"),
+     ('[3]', "repeat must be a list of policy states"),
+     ('["11"]', "repeat: '11' is not a state of the policy")],
+)
+def test_a_hostile_repeat_entry_is_one_positioned_line(tmp_path, stage1, repeat, message):
+    path = write_program(tmp_path / "program.json", stage1, result({"1-": SACCADE}))
+    data = json.loads(path.read_text())
+    text = json.dumps(data, indent=2)[:-2] + f',\n  "repeat": {repeat}\n}}\n'
+    path.write_text(text)
+    with pytest.raises(UserError) as err:
+        read_program(path)
+    assert err.value.message == message
+    assert err.value.position.line == text[: text.index('"repeat"')].count("\n") + 1
+
+
 def test_a_learned_saccade_track_carries_its_posture_model(tmp_path, stage1):
     """Stage 1's Pr(θ_head | u = u₀) goes into program.json and comes back as the Program's model; a program
     without one (stages 2 and 3, the reference programs) carries none."""

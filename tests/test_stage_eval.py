@@ -119,6 +119,22 @@ def test_program_eval_is_the_frozen_program_played_again(greedy):
         assert prog["stopped_without_action"] == 4 and prog["success_rate"] == 0.0
 
 
+def test_program_eval_takes_a_repeatable_action_again():
+    """A greedy episode that took the same action three times at 1X before it left: as a program that
+    stops after an unchanged step it fails after one action; with 1X among its repeat states it plays the
+    greedy episode whole."""
+    def result(trace, final, success):
+        return ev.EpisodeResult("greedy", 0, success, len(trace), 0, 0, 0, tuple(trace), final, False, 0.0)
+
+    policy = {"XX": SACCADE, "1X": TRACK}
+    runs = [result([("XX", SACCADE), ("1X", TRACK), ("1X", TRACK), ("1X", TRACK)], "11", True),
+            result([("XX", SACCADE), ("1X", TRACK)], "11", True)]
+    stop = ev.as_program(runs, policy, 1)
+    assert (stop["success_rate"], stop["mean_actions"], stop["stopped_unchanged"]) == (0.5, 2.0, 1)
+    again = ev.as_program(runs, policy, 1, repeat={"1X"})
+    assert (again["success_rate"], again["mean_actions"], again["stopped_unchanged"]) == (1.0, 3.0, 0)
+
+
 @pytest.mark.parametrize("greedy", [{"XX": TRACK}, {"XX": SACCADE, "1X": TRACK}, {}])
 def test_sharing_reference_episodes_changes_no_figure(greedy):
     def run(share: bool) -> dict:

@@ -7,7 +7,8 @@ to its primary's convergence event or the timeout -- or a *program* of an earlie
 its goal predicate reads 1 or its action cap; its own predicate then reads the goal's value
 (−, 0 or 1), and X before it ever ran (Fig. 1 of Hart, Sen & Grupen: a program is one temporally
 extended action with three outcomes); a learned program also stops when an action leaves its state
-unchanged (``Program.stop_unchanged``).  A program's predicates are those of the spec it was written for.
+unchanged (``Program.stop_unchanged``), unless that action is one it may repeat there (``Program.repeat``:
+it was not stuck in that state in training).  A program's predicates are those of the spec it was written for.
 
 Nothing here imports a simulator: the robot (e.g. ``robots/dexter/session.py``) builds its world, body
 and experimenter and hands them over.
@@ -170,7 +171,7 @@ class EpisodicSession:
             nxt = self.observe(preds)
             steps.append({"action": choice, "state": state, "next": nxt, "result": result})
             unchanged, state = nxt == state, nxt
-            if unchanged and prog.stop_unchanged:
+            if unchanged and prog.stop_unchanged and "".join(state[b.name] for b in preds) not in prog.repeat:
                 break  # a learned program's value did not ascend: its convergence event
         value = P(state[prog.goal])
         self.outcomes[name] = P.NO_REFERENCE if value is P.UNKNOWN else value

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -262,7 +262,8 @@ def reference_repeats(ctx: EvalContext, greedy: EpisodeResult) -> bool:
 
 
 def as_program(
-    results: Sequence[EpisodeResult], policy: Mapping[str, str], goal_index: int
+    results: Sequence[EpisodeResult], policy: Mapping[str, str], goal_index: int,
+    repeat: Collection[str] = (),
 ) -> dict[str, Any]:
     """``program_eval``: the greedy episodes as the frozen program (program.json) plays them later.
 
@@ -271,7 +272,8 @@ def as_program(
     (dedsctl/learning/programfile.py, ``stop_unchanged``).  The two play the same episode, seed and actions
     up to the first such point, so the program's episode is the greedy one's prefix: it ends at the goal,
     at a state without a policy action (or whose action the greedy chooser could not take), or after an
-    action that left the state as it was.  No episode is played again."""
+    action that left the state as it was -- unless that state is in ``repeat`` (the program takes its
+    action again there, as the greedy chooser does).  No episode is played again."""
     successes = actions = holes = unchanged = 0
     for r in results:
         states = [s for s, _ in r.trace] + [r.final]
@@ -284,7 +286,7 @@ def as_program(
             if states[i + 1][goal_index] == "1":
                 ok = True
                 break
-            if states[i + 1] == code:
+            if states[i + 1] == code and code not in repeat:
                 unchanged += 1
                 break
         else:
@@ -300,7 +302,7 @@ def as_program(
         "stopped_without_action": holes,
         "stopped_unchanged": unchanged,
         "from": "the greedy episodes' prefixes: the program stops where the policy has no action and after "
-                "an action that left its state unchanged",
+                "an action that left its state unchanged (but in its repeat states)",
     }
 
 
@@ -362,12 +364,14 @@ class PendingEvaluation:
     def cancel(self) -> None:
         self.runner.close()
 
-    def finish(self, greedy: Mapping[str, str]) -> dict[str, dict[str, Any]]:
+    def finish(self, greedy: Mapping[str, str], repeat: Collection[str] = ()) -> dict[str, dict[str, Any]]:
+        """The three evaluations and ``program_eval`` (``repeat``: the program's states where it takes an
+        action that left its state unchanged again, :func:`as_program`)."""
         results = self.runner.finish(dict(greedy))
         played = {p: sorted((r for r in results if r.policy == p), key=lambda r: r.k) for p in POLICIES}
         out = {f"{p}_eval": summarise(played[p]) for p in POLICIES}
         out["greedy_eval"]["fallbacks"] = sum(r.fallbacks for r in played["greedy"])
-        out["program_eval"] = as_program(played["greedy"], greedy, self.goal_index)
+        out["program_eval"] = as_program(played["greedy"], greedy, self.goal_index, repeat)
         out["greedy_eval"]["fallback"] = FALLBACK
         out["reference_eval"]["shared_with_greedy"] = sum(
             r.shared for r in results if r.policy == "reference"

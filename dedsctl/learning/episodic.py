@@ -360,6 +360,21 @@ def _stuck(counts: Mapping[tuple[str, str], tuple[int, int]], cap: int) -> dict[
     return out
 
 
+def repeatable(policy: Mapping[str, str], episodes: list[EpisodeRecord], cap: int) -> set[str]:
+    """The policy states whose action a frozen program takes again when it left the state unchanged: those
+    where it is not stuck (it left that state in more than 1/``cap`` of its recorded tries,
+    :func:`stuck_actions`).
+
+    Why: a learned program stops after an action that left its state as it was (its value did not
+    ascend: the convergence event of a stuck action, which repeated would spend the cap for nothing).
+    But an action that leaves its state with probability p only on some tries -- ReachGrab's ``reach ◁
+    grab`` at ``11−`` when the fingers close on the ball in one try and miss it in another -- is what the
+    learner valued there, and the greedy evaluation takes it again until it leaves; stopped after its
+    first miss, the program a later stage runs made 0.08 where the same policy made 0.86 (seed 599)."""
+    stuck = _stuck(action_tries(episodes), cap)
+    return {s for s, a in policy.items() if a not in stuck.get(s, set())}
+
+
 def frozen_policy(q: Mapping[str, Mapping[str, float]], episodes: list[EpisodeRecord],
                   settings: EpisodicSettings) -> dict[str, str]:
     """The policy a finished stage freezes into its program: :func:`greedy_policy` with the stuck

@@ -10,7 +10,10 @@ match); in a state the policy has no action for (never seen, or of value 0: ``gr
 stops and reports its goal's value, as a reference program without a matching rule does, and it also
 stops when an action leaves its state unchanged -- its value function did not ascend, the program's
 convergence event (§V: absorbing states are convergence events with Φ̇ = 0), where the reference's
-hand-written loops (SaccadeTrack's saccades in X−) would spend their cap of 20 actions.  Written
+hand-written loops (SaccadeTrack's saccades in X−) would spend their cap of 20 actions -- except in the
+states listed under ``repeat`` (optional; written since 2026-12-25): there its action left the state in
+more than 1/cap of its training tries (not stuck: ``episodic.repeatable``), so it is taken again, as the
+greedy evaluation does, up to the cap.  Written
 atomically (dedsctl/fileio.py); read with strict checks,
 every problem one positioned line (hostile files: wrong types, unknown actions or predicates, NaN, huge).
 """
@@ -26,6 +29,7 @@ from typing import Any
 from dedsctl.backends.programs import PostureModel, PredicateBinding, Program, Rule, parse_action
 from dedsctl.errors import Position, UserError
 from dedsctl.fileio import atomic_write_text, read_text
+from dedsctl.learning.episodic import repeatable
 from dedsctl.synthesis.controllers import normalize_action_name
 
 FORMAT = "dedsctl-program"
@@ -48,7 +52,8 @@ KEYS = {
 }
 #: keys a program.json may hold: ``posture``, the saccade's empirical model Pr(θ_head | u = u₀) the
 #: program was learned with ({"postures": [[pan, tilt], ...], "weights": [...]}; stage 1 writes it)
-OPTIONAL = {"posture"}
+#: ``repeat``, the policy states whose action is taken again when it left the state unchanged
+OPTIONAL = {"posture", "repeat"}
 MAX_CELLS = 10_000
 
 
@@ -72,8 +77,13 @@ def program_data(
             entry["input"] = list(b.inputs)
         state.append(entry)
     outcome = {v: int(result.goal_outcomes.get(v, 0)) for v in "-01"}
-    extra = {} if posture is None else {"posture": {"postures": [list(p) for p in posture.postures],
-                                                    "weights": list(posture.weights)}}
+    extra: dict[str, Any] = {} if posture is None else {
+        "posture": {"postures": [list(p) for p in posture.postures], "weights": list(posture.weights)}}
+    policy = {s: a for s, a in sorted(result.greedy.items()) if a in stage.actions}
+    episodes = getattr(result, "episodes", None)
+    if episodes:
+        limit = int(cap if cap is not None else stage.cap)
+        extra["repeat"] = sorted(repeatable(policy, list(episodes), limit))
     return {
         "format": FORMAT,
         "version": VERSION,
@@ -82,7 +92,7 @@ def program_data(
         "spec": spec if spec is not None else str(Path(stage.spec_path).resolve()),
         "state": state,
         "actions": list(stage.actions),
-        "policy": {s: a for s, a in sorted(result.greedy.items()) if a in stage.actions},
+        "policy": policy,
         "cap": int(cap if cap is not None else stage.cap),
         "features": dict(stage.features if features is None else features),
         "outcome": outcome,
@@ -243,6 +253,12 @@ def read_program(path: str | Path) -> Program:
         raise ck.fail("spec must be the path of the spec it was learned on", "spec")
     spec_path = (Path(file).resolve().parent / spec).resolve()
     posture = _check_posture(ck, data["posture"]) if "posture" in data else None
+    repeat = data.get("repeat", [])
+    if not isinstance(repeat, list) or not all(isinstance(r, str) for r in repeat):
+        raise ck.fail("repeat must be a list of policy states", "repeat")
+    for r in repeat:
+        if r not in policy:
+            raise ck.fail(f"repeat: {r!r} is not a state of the policy"[:200], "repeat")
     return Program(
         name=name,
         goal=goal,
@@ -254,6 +270,7 @@ def read_program(path: str | Path) -> Program:
         spec=str(spec_path),
         stop_unchanged=True,
         posture=posture,
+        repeat=frozenset(repeat),
     )
 
 

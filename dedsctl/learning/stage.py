@@ -36,6 +36,7 @@ from dedsctl.errors import UserError
 from dedsctl.fileio import atomic_write_bytes
 from dedsctl.learning import rundir
 from dedsctl.learning.episode_eval import EvalSettings, start_evaluation
+from dedsctl.learning.episodic import repeatable
 from dedsctl.learning.posture import PostureDistribution, carried_posture, posture_model
 from dedsctl.learning.stage_summary import mmi_rewards, policy_chain
 
@@ -261,7 +262,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
            if cfg.figures else None)
     pending = early or start_evaluation(session, stage, prep.supervisor, cfg.seed, eval_settings, exclude,
                                         is_unsafe, opener)
-    evals = pending.finish(result.greedy)
+    evals = pending.finish(result.greedy, repeatable(result.greedy, episodes, settings.cap))
     eval_seconds = time.perf_counter() - t_eval
     cpu2 = os.times()
     start = "X" * len(names)
