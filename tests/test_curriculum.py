@@ -105,6 +105,7 @@ def test_the_replay_option_offers_what_the_learner_knows():
         (["--robot", "quadruped", "--episodes", "3"], "for episodic robots"),
         (["--robot", "quadruped", "--replay", "model"], "for episodic robots"),
         (["--robot", "quadruped", "--no-untried-goal"], "for episodic robots"),
+        (["--robot", "quadruped", "--skip-stayed"], "for episodic robots"),
         (["--robot", "quadruped", "--presentations", "independent"], "for episodic robots"),
         (["--robot", "dexter", "--spec", str(SPECS / "dexter-stage1.yaml"), "--lcb-c", "-0.5"],
          "lcb_c must be a number ≥ 0"),
@@ -146,9 +147,11 @@ def test_a_curriculum_runs_its_stages_in_order_and_writes_the_table(stand_in, tm
     assert json.loads((run / "config.json").read_text())["learning"]["untried_first"] is False
     assert json.loads((run / "config.json").read_text())["learning"]["untried_goal"] is True
     assert json.loads((run / "config.json").read_text())["learning"]["lcb_c"] == 0.25
+    assert json.loads((run / "config.json").read_text())["learning"]["skip_stayed"] is False
     assert json.loads((run / "config.json").read_text())["learning"]["presentations"] == "stratified"
     cur.run_curriculum(str(p), out, 3, 1, 1, 2, True, figures=False, replay="none",  # every stage's
-                       untried_first=True, untried_goal=False, lcb_c=0.0, presentations="independent")
+                       untried_first=True, untried_goal=False, lcb_c=0.0, presentations="independent",
+                       skip_stayed=False)
     assert json.loads((run / "config.json").read_text())["learning"]["presentations"] == "independent"
     assert json.loads((out / "config.json").read_text())["presentations"] == "independent"
     assert json.loads((out / "config.json").read_text())["replay"] == "none"
@@ -158,6 +161,8 @@ def test_a_curriculum_runs_its_stages_in_order_and_writes_the_table(stand_in, tm
     assert json.loads((out / "config.json").read_text())["untried_goal"] is False
     assert json.loads((run / "config.json").read_text())["learning"]["lcb_c"] == 0.0
     assert json.loads((out / "config.json").read_text())["lcb_c"] == 0.0
+    assert json.loads((run / "config.json").read_text())["learning"]["skip_stayed"] is False
+    assert json.loads((out / "config.json").read_text())["skip_stayed"] is False
 
 
 def test_trials_go_through_the_local_executor(stand_in, tmp_path, monkeypatch):

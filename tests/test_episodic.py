@@ -285,6 +285,16 @@ def test_choose_only_returns_enabled_actions(row, enabled, epsilon, seed):
         assert q["s"][a] == max(q["s"][b] for b in enabled)
 
 
+def test_choose_passes_over_actions_that_stayed_unless_every_one_did():
+    q = {"s": {A: 2.0, B: 1.0}}
+    rng = np.random.default_rng(0)
+    assert choose(q, "s", [A, B], 0.0, rng, stayed={A}) == (B, "greedy")
+    assert choose(q, "s", [A, B], 0.0, rng, stayed={A, B}) == (A, "greedy")  # all stayed: argmax again
+    assert choose(q, "s", [A, B], 0.0, rng, stayed=set()) == (A, "greedy")
+    explored = {choose(q, "s", [A, B], 1.0, rng, stayed={A})[0] for _ in range(50)}
+    assert explored == {A, B}  # the ε branch stays uniform over every enabled action
+
+
 def test_greedy_policy_breaks_ties_by_row_order_and_has_no_action_where_the_value_is_flat():
     q = {"XX": {A: 0.0, B: 0.0}, "1X": {A: 0.1, B: 0.3}, "10": {A: 0.2, B: 0.2}, "11": {}}
     assert greedy_policy(q) == {"1X": B, "10": A}
@@ -388,6 +398,36 @@ class Flaky(ChainWorld):
             self.state["p_b"] = "-"
         ctl = {"controller": action, "law": law, "input": ["r"], "bound": action, "entity": entity}
         return {"converged": True, "controllers": [ctl]}
+
+
+def greedy_repeats_of_a_stayed_action(records, enabled) -> int:
+    """Greedy steps that took an action which had already left that state unchanged in the same episode,
+    while some enabled action had not (counted from the records alone)."""
+    n = 0
+    for rec in records:
+        stayed: dict[str, set[str]] = {}
+        for step in rec.steps:
+            seen = stayed.get(step["state"], set())
+            if step["chosen_by"] == "greedy" and step["action"] in seen and not set(enabled) <= seen:
+                n += 1
+            if step["next"] == step["state"]:
+                stayed.setdefault(step["state"], set()).add(step["action"])
+    return n
+
+
+def test_skip_stayed_never_repeats_a_greedy_action_that_left_its_state_unchanged():
+    """Flaky: a at 1- always stays, b at 1- stays without the cue.  With ``skip_stayed`` (opt-in) no
+    greedy step repeats an action that stayed in the same episode while another had not; without it
+    greedy steps do (so the count can fail)."""
+    on = off = 0
+    for seed in range(6):
+        on += greedy_repeats_of_a_stayed_action(
+            train(Flaky(), toy_stage(), EpisodicSettings(episodes=12, skip_stayed=True), seed=seed).episodes,
+            [A, B])
+        off += greedy_repeats_of_a_stayed_action(
+            train(Flaky(), toy_stage(), EpisodicSettings(episodes=12, skip_stayed=False), seed=seed).episodes,
+            [A, B])
+    assert on == 0 and off > 0
 
 
 def test_stuck_actions_are_those_that_leave_in_at_most_one_try_in_cap():
@@ -570,14 +610,17 @@ class GambleWorld:
 def test_experience_replay_prefers_the_sure_chain_to_a_one_step_gamble():
     """Stage 2's trap in miniature (seed 460 learned to wait with grab at X0- for a handed ball): replaying
     only the last episode leaves the 2-step chain's value about α behind the gamble's direct payments in
-    some seeds; replaying every episode so far finds the better action at the start in all 20 seeds."""
-    def first_action(mode: str, seed: int) -> str:
-        settings = EpisodicSettings(episodes=25, replay=mode)
+    some seeds; replaying every episode so far finds the better action at the start in all 20 seeds.  With
+    ``skip_stayed`` (opt-in: the gamble that stayed is not retried greedily within an episode) both
+    replays find it; the contrast is the replay's alone, with it off (the default)."""
+    def first_action(mode: str, seed: int, skip: bool) -> str:
+        settings = EpisodicSettings(episodes=25, replay=mode, skip_stayed=skip)
         return train(GambleWorld(0.15), toy_stage(), settings, seed=seed).greedy["XX"]
 
-    picks = {mode: [first_action(mode, s) for s in range(20)] for mode in ("experience", "backward")}
+    picks = {mode: [first_action(mode, s, False) for s in range(20)] for mode in ("experience", "backward")}
     assert picks["experience"] == [A] * 20
     assert B in picks["backward"]  # the former default is allowed to fail here, and does
+    assert [first_action("experience", s, True) for s in range(20)] == [A] * 20
 
 
 @pytest.mark.parametrize("seed", range(5))

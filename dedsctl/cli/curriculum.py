@@ -22,6 +22,7 @@ from dedsctl.cli.options import (
     presentations_option,
     replay_option,
     seed_option,
+    skip_stayed_option,
     untried_first_option,
     untried_goal_option,
 )
@@ -56,6 +57,7 @@ def usable_cpus() -> int:
 @presentations_option
 @untried_first_option
 @untried_goal_option
+@skip_stayed_option
 @frozen_lcb_option
 @json_option("print the summary as one JSON object instead of the table")
 def curriculum(**opts: Any) -> None:
@@ -82,7 +84,8 @@ def curriculum(**opts: Any) -> None:
                          opts["episodes"], opts["force"], opts["eval_episodes"], opts["figures"],
                          progress, on_done, replay=opts["replay"],
                          untried_first=opts["untried_first"], untried_goal=opts["untried_goal"],
-                         lcb_c=opts["lcb_c"], presentations=opts["presentations"])
+                         lcb_c=opts["lcb_c"], presentations=opts["presentations"],
+                         skip_stayed=opts["skip_stayed"])
     if opts["as_json"]:
         click.echo(json.dumps({"run": str(res.parent), "aggregate": res.aggregate,
                                "wall_seconds": res.wall_seconds}))

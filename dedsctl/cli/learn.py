@@ -35,6 +35,7 @@ from dedsctl.cli.options import (
     robot_options,
     run_options,
     seed_option,
+    skip_stayed_option,
     trial_options,
     untried_first_option,
     untried_goal_option,
@@ -142,6 +143,7 @@ def _report(out: Path, summary: dict[str, Any], as_json: bool) -> None:
 @presentations_option
 @untried_first_option
 @untried_goal_option
+@skip_stayed_option
 def learn(**opts: Any) -> None:
     """Learn a task (default turn-ccw) on-line inside the DEDS supervisor; print the run directory."""
     from dedsctl.learning import get_task, trials
@@ -156,9 +158,10 @@ def learn(**opts: Any) -> None:
         if is_episodic(opts["robot"]) or opts["task_name"] == "mmi":
             return _learn_stage(opts)
     if (opts["episodes"] or opts["programs"] or opts["replay"] or opts["presentations"]
-            or opts["untried_first"] is not None or opts["untried_goal"] is not None):
-        raise UserError("--episodes, --program, --replay, --presentations, --untried-first and "
-                        "--untried-goal are for episodic robots (dexter)")
+            or opts["untried_first"] is not None or opts["untried_goal"] is not None
+            or opts["skip_stayed"] is not None):
+        raise UserError("--episodes, --program, --replay, --presentations, --untried-first, "
+                        "--untried-goal and --skip-stayed are for episodic robots (dexter)")
     if opts["resume"]:
         return _resume(opts)
     if not opts["robot"]:
@@ -318,7 +321,8 @@ def _learn_stage(opts: dict[str, Any]) -> None:
     out = Path(opts["out"]) if opts["out"] else default_run_dir(Path(opts["runs_dir"]), "dexter", task,
                                                                opts["seed"])
     check_claim(out, "run", opts["force"])  # refuse before the simulator starts
-    keys = ("alpha", "gamma", "replay", "presentations", "untried_first", "untried_goal", "lcb_c")
+    keys = ("alpha", "gamma", "replay", "presentations", "untried_first", "untried_goal", "skip_stayed",
+            "lcb_c")
     learning = {k: opts[k] for k in keys if opts.get(k) is not None}
     cfg = StageConfig(robot=robot, spec=str(opts["spec"]), out=str(out), task=task,
                       episodes=opts["episodes"] or 25, seed=opts["seed"], programs=tuple(programs),

@@ -75,6 +75,16 @@ def untried_goal_option(fn: F) -> F:
     )(fn)
 
 
+def skip_stayed_option(fn: F) -> F:
+    """``--skip-stayed``: a greedy step passes over actions that left its state as it was this episode."""
+    return click.option(
+        "--skip-stayed/--no-skip-stayed", "skip_stayed", default=None,
+        help="episodic robots: a greedy step passes over the actions that have left its state unchanged "
+             "earlier in the episode while another enabled action has not; ε-exploration unchanged "
+             "[off: measured and not adopted, docs/results.md]",
+    )(fn)
+
+
 def frozen_lcb_option(fn: F) -> F:
     """``--lcb-c`` of ``curriculum``: the lower bound the frozen programs rank their actions by."""
     return click.option(

@@ -146,12 +146,13 @@ class CurriculumTrial:
     untried_goal: bool | None = None  # --untried-goal: every stage's (EpisodicSettings) [its default]
     lcb_c: float | None = None  # --lcb-c: every stage's frozen program (EpisodicSettings.lcb_c) [its default]
     presentations: str | None = None  # --presentations: every stage's (EpisodicSettings) [its default]
+    skip_stayed: bool | None = None  # --skip-stayed: every stage's (EpisodicSettings) [its default]
 
     def learning(self) -> dict[str, Any]:
         """The EpisodicSettings fields the command line set (the others keep their defaults)."""
         given = {"replay": self.replay, "untried_first": self.untried_first,
                  "untried_goal": self.untried_goal, "lcb_c": self.lcb_c,
-                 "presentations": self.presentations}
+                 "presentations": self.presentations, "skip_stayed": self.skip_stayed}
         return {k: v for k, v in given.items() if v is not None}
 
 
@@ -276,7 +277,7 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
                    on_done: Callable[[trials.TrialOutcome], None] = lambda o: None,
                    replay: str | None = None, untried_first: bool | None = None,
                    untried_goal: bool | None = None, lcb_c: float | None = None,
-                   presentations: str | None = None) -> CurriculumResult:
+                   presentations: str | None = None, skip_stayed: bool | None = None) -> CurriculumResult:
     """Claim ``out`` (a curriculum directory), run the trials, write summary.json and table.md.
 
     ``jobs`` processes: over the trials when there are several, else over one trial's evaluation
@@ -290,14 +291,14 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
         queued = [
             CurriculumTrial(i, seed + i, str(parent / f"trial-{i:02d}") if n_trials > 1 else str(parent),
                             str(Path(path).resolve()), episodes, eval_episodes, figures, eval_jobs, replay,
-                            untried_first, untried_goal, lcb_c, presentations)
+                            untried_first, untried_goal, lcb_c, presentations, skip_stayed)
             for i in range(n_trials)
         ]
         rundir.atomic_write_json(parent / "config.json", {
             "kind": "curriculum", "curriculum": str(Path(path).resolve()), "robot": cur.robot,
             "seed": seed, "trials": n_trials, "jobs": jobs, "episodes": episodes, "replay": replay,
             "untried_first": untried_first, "untried_goal": untried_goal, "lcb_c": lcb_c,
-            "presentations": presentations,
+            "presentations": presentations, "skip_stayed": skip_stayed,
             "eval_episodes": eval_episodes or cur.eval_episodes, "figures": figures,
             "stages": [vars(s) for s in cur.stages], "versions": rundir.versions(),
         })

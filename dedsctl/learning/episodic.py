@@ -103,6 +103,7 @@ class EpisodicSettings:
     posture: str = "carried"  # carried | uniform: the saccade model of a stage after stage 1
     untried_first: bool = False  # a greedy step tries an enabled action never taken in s first (choose())
     untried_goal: bool = True  # ... only where the goal predicate reads 0 (its stimulus is there; choose())
+    skip_stayed: bool = False  # a greedy step passes over actions that left this state as it was this episode
     lcb_c: float = 0.25  # the frozen program ranks Q(s, a) − c · span / √n(s, a) (greedy_policy); 0: by Q
     presentations: str = "stratified"  # stratified | independent: the experimenter's schedule (train())
 
@@ -123,7 +124,7 @@ class EpisodicSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise UserError(f"{name} must be a positive integer, not {v!r}")
-        for name in ("untried_first", "untried_goal"):
+        for name in ("untried_first", "untried_goal", "skip_stayed"):
             if not isinstance(getattr(self, name), bool):
                 raise UserError(f"{name} must be true or false, not {getattr(self, name)!r}")
         if self.replay not in REPLAYS:
@@ -387,24 +388,38 @@ def frozen_policy(q: Mapping[str, Mapping[str, float]], episodes: list[EpisodeRe
 
 def choose(
     q: dict[str, dict[str, float]], code: str, enabled: list[str], epsilon: float, rng: np.random.Generator,
-    untried: set[str] | None = None,
+    untried: set[str] | None = None, stayed: set[str] | None = None,
 ) -> tuple[str, str]:
     """ε-greedy over ``enabled`` (uniform with probability ε, else greedy with uniform tie-breaking).
 
     ``untried`` (``untried_first``, or ``untried_goal`` where the goal reads 0; train() decides): the
     enabled actions never taken in ``code``; a greedy step takes one
     of them, uniformly, before it exploits -- an untried pair read as worth more than any tried one (R-max
-    with one visit), so a rarely seen state has each of its actions tried once, not left at Q = 0."""
+    with one visit), so a rarely seen state has each of its actions tried once, not left at Q = 0.
+
+    ``stayed`` (``skip_stayed``): the actions that have left ``code`` as it was earlier in this episode.
+    A greedy step passes over them while another enabled action has not: the state did not change, so
+    the world most likely answers the same action the same way again.  Why: where one state code stands
+    for two situations -- stage 2's ``10-`` is "the window fixated" in the three quarters of the episodes
+    that present nothing graspable and "the ball fixated, the hand not there" in the rest -- the action
+    an early success made greedy was taken again and again (seed 596: grab 141 times at ``10-``, reach 20
+    times and never once where the ball was), and the action that leaves the state where it can was left
+    to ε's 4 % a step.  Exploration only: Q-learning is off-policy, every update is the paper's, and the
+    ε branch stays uniform over every enabled action.  Opt-in: on seeds 590–599 it cost more curricula
+    than it mended (docs/results.md, eleventh revision)."""
     row = q.setdefault(code, {})
     for a in enabled:
         row.setdefault(a, 0.0)
     if rng.random() < epsilon:
         return enabled[int(rng.integers(len(enabled)))], "explore"
-    fresh = [a for a in enabled if a in untried] if untried else []  # in the supervisor's order: seeded
+    candidates = [a for a in enabled if a not in stayed] if stayed else enabled
+    if not candidates:
+        candidates = enabled  # every enabled action has stayed: argmax over all of them again
+    fresh = [a for a in candidates if a in untried] if untried else []  # in the supervisor's order: seeded
     if fresh:
         return fresh[int(rng.integers(len(fresh)))], "untried"
-    best = max(row[a] for a in enabled)
-    ties = [a for a in enabled if row[a] == best]
+    best = max(row[a] for a in candidates)
+    ties = [a for a in candidates if row[a] == best]
     return ties[int(rng.integers(len(ties)))], "greedy"
 
 
@@ -469,13 +484,15 @@ def train(
         steps: list[dict[str, Any]] = []
         transitions: list[tuple[str, str, float, str, list[str], bool]] = []
         total, rewarded, violations = 0.0, False, 0
+        stayed: dict[str, set[str]] = {}  # this episode: state -> the actions that left it as it was
         while len(steps) < settings.cap and state[stage.goal] != "1":
             enabled = stage.enabled(code)
             if not enabled:
                 break
             untried = settings.untried_first or (settings.untried_goal and state[stage.goal] == "0")
             fresh = {a for a in enabled if (code, a) not in tried} if untried else None
-            action, chosen_by = choose(q, code, enabled, settings.epsilon, rng, fresh)
+            action, chosen_by = choose(q, code, enabled, settings.epsilon, rng, fresh,
+                                       stayed.get(code) if settings.skip_stayed else None)
             tried.add((code, action))
             result = session.execute(action)
             nxt = session.observe(stage.predicates)
@@ -523,6 +540,8 @@ def train(
                 }
             )
             total += r
+            if code2 == code:
+                stayed.setdefault(code, set()).add(action)
             state, code = nxt, code2
             if discovered:
                 rewarded = True
