@@ -137,6 +137,6 @@ def install_stand_in(monkeypatch: Any) -> Any:
 
     monkeypatch.setattr(stage, "open_session", lambda *a: FakeSession())
     monkeypatch.setattr(stage, "train", fake_train)
-    monkeypatch.setattr(stage, "write_program", lambda path, stage, result, posture=None: path.write_text(
-        json.dumps({"policy": result.greedy})))
+    monkeypatch.setattr(stage, "write_program", lambda path, stage, result, posture=None, repeat=None:
+                        path.write_text(json.dumps({"policy": result.greedy})))
     return stage

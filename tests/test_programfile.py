@@ -12,7 +12,7 @@ import pytest
 from dedsctl.backends.programs import load_programs
 from dedsctl.backends.session import EpisodicSession
 from dedsctl.errors import UserError
-from dedsctl.learning.episodic import load_stage
+from dedsctl.learning.episodic import load_stage, repeatable
 from dedsctl.learning.programfile import (
     read_outcome,
     read_program,
@@ -241,7 +241,8 @@ def test_a_learned_program_repeats_an_action_that_was_not_stuck_in_training(tmp_
     eps = [NS(steps=[step("1-", SACCADE, "1-"), step("1-", SACCADE, "11")]),
            NS(steps=[step("X-", TRACK, "X-")] * 25)]
     res = NS(greedy={"1-": SACCADE, "X-": TRACK}, goal_outcomes={"-": 1, "0": 0, "1": 1}, episodes=eps)
-    path = write_program(tmp_path / "program.json", stage1, res)
+    path = write_program(tmp_path / "program.json", stage1, res,
+                         repeat=repeatable(res.greedy, eps, stage1.cap))
     assert json.loads(path.read_text())["repeat"] == ["1-"]
     prog = read_program(path)
     assert prog.repeat == {"1-"}

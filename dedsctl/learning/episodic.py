@@ -368,11 +368,12 @@ def repeatable(policy: Mapping[str, str], episodes: list[EpisodeRecord], cap: in
 
     Why: a learned program stops after an action that left its state as it was (its value did not
     ascend: the convergence event of a stuck action, which repeated would spend the cap for nothing).
-    But an action that leaves its state with probability p only on some tries -- ReachGrab's ``reach ◁
-    grab`` at ``11−`` when the fingers close on the ball in one try and miss it in another -- is what the
-    learner valued there, and the greedy evaluation takes it again until it leaves; stopped after its
-    first miss, the program a later stage runs made 0.08 where the same policy made 0.86 (seed 599)."""
-    stuck = _stuck(action_tries(episodes), cap)
+    But an action that leaves its state only on some of its tries (a grasp that closes on the ball in one
+    try and misses it in another) is what the learner valued there, and the greedy evaluation takes it
+    again until it leaves; stopped after its first miss, the program a later stage runs had cut those
+    episodes short (on seeds 590–599 the program figure rose from 0.90 to 0.94 for 592 and from 0.94 to
+    0.98 for 591 and 597 with this set; docs/results.md, eleventh revision)."""
+    stuck = stuck_actions(episodes, cap)
     return {s for s, a in policy.items() if a not in stuck.get(s, set())}
 
 

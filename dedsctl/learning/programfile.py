@@ -12,8 +12,8 @@ stops when an action leaves its state unchanged -- its value function did not as
 convergence event (§V: absorbing states are convergence events with Φ̇ = 0), where the reference's
 hand-written loops (SaccadeTrack's saccades in X−) would spend their cap of 20 actions -- except in the
 states listed under ``repeat`` (optional; written since 2026-12-25): there its action left the state in
-more than 1/cap of its training tries (not stuck: ``episodic.repeatable``), so it is taken again, as the
-greedy evaluation does, up to the cap.  Written
+more than 1/cap of its training tries (not stuck: ``episodic.repeatable``, which the stage computes),
+so it is taken again, as the greedy evaluation does, up to the cap.  Written
 atomically (dedsctl/fileio.py); read with strict checks,
 every problem one positioned line (hostile files: wrong types, unknown actions or predicates, NaN, huge).
 """
@@ -23,13 +23,13 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
 from dedsctl.backends.programs import PostureModel, PredicateBinding, Program, Rule, parse_action
 from dedsctl.errors import Position, UserError
 from dedsctl.fileio import atomic_write_text, read_text
-from dedsctl.learning.episodic import repeatable
 from dedsctl.synthesis.controllers import normalize_action_name
 
 FORMAT = "dedsctl-program"
@@ -65,8 +65,10 @@ def program_data(
     features: dict[str, str] | None = None,
     cap: int | None = None,
     posture: PostureModel | None = None,
+    repeat: Collection[str] | None = None,
 ) -> dict[str, Any]:
-    """The program.json content of a trained stage (a LearningStage and its TrainingResult)."""
+    """The program.json content of a trained stage (a LearningStage and its TrainingResult); ``repeat``
+    (``episodic.repeatable`` of its training episodes) is written when given."""
     state = []
     for b in stage.predicates:
         entry: dict[str, Any] = {"name": b.name}
@@ -80,10 +82,8 @@ def program_data(
     extra: dict[str, Any] = {} if posture is None else {
         "posture": {"postures": [list(p) for p in posture.postures], "weights": list(posture.weights)}}
     policy = {s: a for s, a in sorted(result.greedy.items()) if a in stage.actions}
-    episodes = getattr(result, "episodes", None)
-    if episodes:
-        limit = int(cap if cap is not None else stage.cap)
-        extra["repeat"] = sorted(repeatable(policy, list(episodes), limit))
+    if repeat is not None:
+        extra["repeat"] = sorted(s for s in repeat if s in policy)
     return {
         "format": FORMAT,
         "version": VERSION,
@@ -108,6 +108,7 @@ def write_program(
     features: dict[str, str] | None = None,
     cap: int | None = None,
     posture: PostureModel | None = None,
+    repeat: Collection[str] | None = None,
 ) -> Path:
     """Write ``path`` (program.json) atomically; the spec is recorded relative to its directory."""
     path = Path(path)
@@ -116,7 +117,7 @@ def write_program(
         rel = str(Path(_relpath(spec, path.resolve().parent)))
     except ValueError:
         rel = str(spec)
-    data = program_data(stage, result, name, rel, features, cap, posture)
+    data = program_data(stage, result, name, rel, features, cap, posture, repeat)
     atomic_write_text(path, json.dumps(data, indent=2, ensure_ascii=False) + "\n")
     return path
 

@@ -27,7 +27,7 @@ import dataclasses
 import json
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -249,7 +249,9 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     cpu1 = os.times()
     episodes = list(result.episodes)
     steps = [s for e in episodes for s in e.steps]
-    write_program(out / PROGRAM, prep.learning, result, None if posture is None else posture_model(posture))
+    repeat = repeatable(result.greedy, episodes, settings.cap)  # program.json and program_eval alike
+    write_program(out / PROGRAM, prep.learning, result, None if posture is None else posture_model(posture),
+                  repeat)
     progress(f"evaluating over {cfg.eval_episodes} achievable episodes (greedy, reference, random)")
     t_eval = time.perf_counter()
     weights = tuple(float(w) for w in posture.weights) if posture is not None else fixed_weights
@@ -262,7 +264,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
            if cfg.figures else None)
     pending = early or start_evaluation(session, stage, prep.supervisor, cfg.seed, eval_settings, exclude,
                                         is_unsafe, opener)
-    evals = pending.finish(result.greedy, repeatable(result.greedy, episodes, settings.cap))
+    evals = pending.finish(result.greedy, repeat)
     eval_seconds = time.perf_counter() - t_eval
     cpu2 = os.times()
     start = "X" * len(names)
@@ -354,10 +356,11 @@ def start_gif(out: Path, opener: Any, session: Any, stage: Any, greedy: Mapping[
     return BackgroundGif(out, opener, stage, greedy, seeds[0], chooser)
 
 
-def write_program(path: Path, stage: Any, result: Any, posture: Any = None) -> None:
+def write_program(path: Path, stage: Any, result: Any, posture: Any = None,
+                  repeat: Collection[str] | None = None) -> None:
     from dedsctl.learning.programfile import write_program as write
 
-    write(path, stage, result, posture=posture)
+    write(path, stage, result, posture=posture, repeat=repeat)
 
 
 def _cpu(a: os.times_result, b: os.times_result, children: bool = False) -> float:
