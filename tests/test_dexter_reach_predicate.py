@@ -1,10 +1,9 @@
 """p_reach from constructed measured states (no physics): X before reach ran, − when the Cartesian stream
-reports no target in the arm's workspace now, 1 with the hand at the target it reports now, else 0 -- nothing remembered enters
+reports no target now, 1 with the hand at the target it reports now, else 0 -- nothing remembered enters
 (issue 15: a hand resting where an earlier reach ended read 1 and aliased "hand at the ball")."""
 
 from __future__ import annotations
 
-import itertools
 from pathlib import Path
 from types import SimpleNamespace as NS
 
@@ -82,27 +81,14 @@ def test_the_reference_is_the_stimulus_nearest_the_image_centres(body):
     assert Reach.observe(body, INPUTS, measured(body, target, seen)) is P.CONVERGED
 
 
-def test_a_stimulus_outside_the_workspace_is_no_reference(body):
-    """The window (out of reach): wherever the hand is -- at the window's location clipped to the
-    workspace sphere, where the law drives it, or stuck 30 cm short of that -- p_reach reads −, not the 0
-    of a reach to a ball that has not arrived (issue 15: stage 2's `10-` aliased the two)."""
+def test_an_unreachable_reference_is_measured_clipped_and_a_hand_short_of_it_reads_zero(body):
+    """The window (out of reach): the reference is its location clipped to the arm's workspace sphere; a
+    hand stuck 30 cm short of it (on the table) reads 0 -- it converged, but not to this reference."""
     activate(body)
     window = np.array([2.2, -0.8, 1.45])
     clipped = body.clip_to_workspace(window)
     *shoulder, radius = body.law_settings.workspace
     assert np.isclose(np.linalg.norm(clipped - np.asarray(shoulder)), radius)
-    assert not body.in_workspace(window) and body.in_workspace(BALL)
-    for hand in (clipped, clipped + np.array([-0.1, 0.3, -0.28])):
-        assert Reach.observe(body, INPUTS, measured(body, hand, {"window": window})) is P.NO_REFERENCE
-
-
-def test_every_object_the_experimenter_presents_for_a_grasp_lies_in_the_workspace(body):
-    """The corners of stage 2's handed and table boxes and of stage 3's table box (the ball's centre on
-    the table top): a presented ball is never read as out of reach."""
-    raw = body.settings.raw["experimenter"]
-    table_z = BALL[2]
-    boxes = [raw["stage2"]["hand"], [*raw["stage2"]["table"], [table_z, table_z]],
-             [*raw["stage3"]["table"], [table_z, table_z]]]
-    for box in boxes:
-        for corner in itertools.product(*box):
-            assert body.in_workspace(np.asarray(corner, float)), corner
+    assert Reach.observe(body, INPUTS, measured(body, clipped, {"window": window})) is P.CONVERGED
+    short = clipped + np.array([-0.1, 0.3, -0.28])
+    assert Reach.observe(body, INPUTS, measured(body, short, {"window": window})) is P.DESCENDING

@@ -149,22 +149,12 @@ class DexterBody(Body):
         u0 = state.stereo.u0
         return min(blobs, key=lambda b: float(np.linalg.norm(b.u - u0)))
 
-    def reach_stimulus(self, state: DexterState) -> Array | None:
-        """The triangulated location of the reach feature's stimulus (its blob nearest the image centres)."""
+    def reach_target(self, state: DexterState) -> Array | None:
+        """The triangulated location of the reach feature's stimulus, clipped to the arm's workspace."""
         blob = self.select_blob(state, self.law_settings.reach_feature)
         if blob is None:
             return None
-        return state.stereo.triangulate(blob.u)
-
-    def reach_target(self, state: DexterState) -> Array | None:
-        """Where the reach drives the hand: the stimulus' location, clipped to the arm's workspace."""
-        x = self.reach_stimulus(state)
-        return None if x is None else self.clip_to_workspace(x)
-
-    def in_workspace(self, x: Array) -> bool:
-        """Whether ``x`` lies in the sphere the arm reaches around its shoulder."""
-        *shoulder, radius = self.law_settings.workspace
-        return float(np.linalg.norm(x - np.asarray(shoulder))) <= radius
+        return self.clip_to_workspace(state.stereo.triangulate(blob.u))
 
     def clip_to_workspace(self, x: Array) -> Array:
         """``x``, or its projection onto the sphere the arm reaches around its shoulder."""

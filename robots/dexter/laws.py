@@ -268,22 +268,14 @@ class Reach(ArmLaw):
     @classmethod
     def observe(cls, body: DexterBody, inputs: tuple[str, ...], state: DexterState) -> P:  # type: ignore[override]
         """From the measured state alone: the current Cartesian reference is the location the stream
-        reports *now* (the reach feature's stimulus nearest the image centres, triangulated: what
-        SaccadeTrack's track keeps centred); − without one *in the arm's workspace*, 1 with the hand within
-        ``reach_tol`` of it, else 0.  Nothing remembered enters: a hand resting where an earlier reach to a
-        ball since knocked away ended reads 0, not 1.
-
-        A stimulus outside the workspace (the window, 2.5 m away) is no reference the hand can converge
-        to: the law still drives the hand towards its location clipped to the workspace sphere (the
-        paper's Dexter "was observed reaching to ... the window"), but the predicate reads −.  Why: read as
-        0, the state after a reach to the window was the state of a reach to a ball that has not arrived
-        (``10-`` in stage 2); in the three quarters of training episodes that present only the window
-        every action there stays in it, and that washed out what reach is worth at ``10-`` when a ball is
-        fixated (docs/results.md, twelfth revision)."""
+        reports *now* (the reach feature's stimulus nearest the image centres, triangulated, clipped to
+        the workspace: what SaccadeTrack's track keeps centred); − without one, 1 with the hand within
+        ``reach_tol`` of it, else 0.  Nothing remembered enters: a hand resting where an earlier reach
+        ended (at the window, at a ball since knocked away) reads 0, not 1."""
         if not cls._activated(body, inputs):
             return P.UNKNOWN
-        target = body.reach_stimulus(state)
-        if target is None or not body.in_workspace(target):
+        target = body.reach_target(state)
+        if target is None:
             return P.NO_REFERENCE
         at = float(np.linalg.norm(target - state.hand_pos)) <= body.law_settings.reach_tol
         return P.CONVERGED if at else P.DESCENDING
