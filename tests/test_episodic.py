@@ -364,8 +364,8 @@ def test_frozen_policy_reads_tries_stuck_actions_and_the_span_off_the_episodes()
 
 def test_repeatable_states_are_the_policy_states_whose_action_is_not_stuck():
     """A frozen program takes its action again after it left the state unchanged only where that action
-    left the state in more than 1/cap of its tries (it may leave on a later try); a stuck one, or the
-    policy's other states' actions, are not repeated."""
+    left the state in more than 1/cap of its tries (it may leave on a later try), up to ⌈tries / left⌉
+    tries in a row (the cap where it was never tried); a stuck one is not repeated."""
     def step(s, a, y):
         return {"state": s, "action": a, "next": y}
 
@@ -374,9 +374,24 @@ def test_repeatable_states_are_the_policy_states_whose_action_is_not_stuck():
     steps += [step("X-", A, "0-")]  # always leaves
     eps = [NS(steps=steps)]
     policy = {"1X": A, "0-": B, "X-": A, "XX": B}  # XX: never tried from there (not stuck either)
-    assert repeatable(policy, eps, cap=20) == {"1X", "X-", "XX"}
-    assert repeatable(policy, eps, cap=4) == {"X-", "XX"}  # 1 of 4 ≤ 1/4: stuck at a cap of 4
-    assert repeatable({"0-": A}, eps, cap=20) == {"0-"}  # A was never tried at 0-
+    assert repeatable(policy, eps, cap=20) == {"1X": 4, "X-": 1, "XX": 20}
+    assert repeatable(policy, eps, cap=4) == {"X-": 1, "XX": 4}  # 1 of 4 ≤ 1/4: stuck at a cap of 4
+    assert repeatable({"0-": A}, eps, cap=20) == {"0-": 20}  # A was never tried at 0-
+    two_of_five = [NS(steps=[step("10-", B, "10-")] * 3 + [step("10-", B, "111")] * 2)]
+    assert repeatable({"10-": B}, two_of_five, cap=20) == {"10-": 3}  # ⌈5 / 2⌉
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.booleans(), min_size=1, max_size=40), st.integers(2, 30))
+def test_a_repeat_bound_is_at_least_one_and_within_the_cap(left, cap):
+    """Whatever the tries, a repeatable state's bound n satisfies 1 ≤ n ≤ cap and n · (tries that left)
+    ≥ tries (the mean number of tries to leave, rounded up)."""
+    steps = [{"state": "1X", "action": A, "next": "11" if x else "1X"} for x in left]
+    bound = repeatable({"1X": A}, [NS(steps=steps)], cap)
+    if sum(left) * cap <= len(left):
+        assert bound == {}
+    else:
+        assert 1 <= bound["1X"] <= cap and bound["1X"] * sum(left) >= len(left) > (bound["1X"] - 1) * sum(left)
 
 
 class Flaky(ChainWorld):

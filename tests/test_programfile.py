@@ -232,31 +232,55 @@ class Retrying(Scripted):
 
 
 def test_a_learned_program_repeats_an_action_that_was_not_stuck_in_training(tmp_path, stage1):
-    """``repeat`` (written from the training episodes): at 1- the saccade left the state in 1 of its 2
-    tries, so the program takes it again after a try that left 1- as it was, and reaches its goal on the
-    third; without the entry it stops after the first.  A stuck action is not listed."""
+    """``repeat`` (written from the training episodes): at 1- the saccade left the state in 1 of its 3
+    tries, so the program takes it again after a try that left 1- as it was, up to 3 tries in a row, and
+    reaches its goal on the third; with 1 in 2 it may take 2 and stops after the second; without the
+    entry it stops after the first.  A stuck action is not listed."""
     def step(s, a, y):
         return {"state": s, "action": a, "next": y, "reward": 0.0}
 
-    eps = [NS(steps=[step("1-", SACCADE, "1-"), step("1-", SACCADE, "11")]),
-           NS(steps=[step("X-", TRACK, "X-")] * 25)]
-    res = NS(greedy={"1-": SACCADE, "X-": TRACK}, goal_outcomes={"-": 1, "0": 0, "1": 1}, episodes=eps)
-    path = write_program(tmp_path / "program.json", stage1, res,
-                         repeat=repeatable(res.greedy, eps, stage1.cap))
-    assert json.loads(path.read_text())["repeat"] == ["1-"]
+    def learned(tmp: Path, tries_at_1: int):
+        eps = [NS(steps=[step("1-", SACCADE, "1-")] * (tries_at_1 - 1) + [step("1-", SACCADE, "11")]),
+               NS(steps=[step("X-", TRACK, "X-")] * 25)]
+        res = NS(greedy={"1-": SACCADE, "X-": TRACK}, goal_outcomes={"-": 1, "0": 0, "1": 1}, episodes=eps)
+        return write_program(tmp, stage1, res, repeat=repeatable(res.greedy, eps, stage1.cap))
+
+    path = learned(tmp_path / "program.json", 3)
+    assert json.loads(path.read_text())["repeat"] == {"1-": 3}
     prog = read_program(path)
-    assert prog.repeat == {"1-"}
+    assert prog.repeat == {"1-": 3}
     out = Retrying(prog).run_program("SaccadeTrack")
     assert (out["actions"], out["outcome"]) == (3, "1")
+    out = Retrying(read_program(learned(tmp_path / "p3.json", 2))).run_program("SaccadeTrack")
+    assert (out["actions"], out["outcome"]) == (2, "-")
     assert Retrying(read_program(write_program(tmp_path / "p2.json", stage1, result({"1-": SACCADE})))
                     ).run_program("SaccadeTrack")["actions"] == 1  # no episodes, no repeat: stops
 
 
+def test_a_repeat_list_of_the_first_format_allows_the_cap(tmp_path, stage1):
+    """program.json files written before the bound list their repeat states: each may take the cap."""
+    path = write_program(tmp_path / "program.json", stage1, result({"1-": SACCADE}))
+    data = json.loads(path.read_text())
+    data["repeat"] = ["1-"]
+    path.write_text(json.dumps(data))
+    prog = read_program(path)
+    assert prog.repeat == {"1-": prog.cap}
+    assert Retrying(prog).run_program("SaccadeTrack")["actions"] == 3
+
+
+REPEAT_MUST = 'repeat must map policy states to the tries in a row, 1 ≤ n ≤ cap: {"10-": 4}'
+
+
 @pytest.mark.parametrize(
     ("repeat", "message"),
-    [('"1-"', "repeat must be a list of policy states"),
-     ('[3]', "repeat must be a list of policy states"),
-     ('["11"]', "repeat: '11' is not a state of the policy")],
+    [('"1-"', REPEAT_MUST),
+     ('[3]', REPEAT_MUST),
+     ('{"1-": 0}', REPEAT_MUST),
+     ('{"1-": 21}', REPEAT_MUST),
+     ('{"1-": true}', REPEAT_MUST),
+     ('{"1-": 2.5}', REPEAT_MUST),
+     ('["11"]', "repeat: '11' is not a state of the policy"),
+     ('{"11": 2}', "repeat: '11' is not a state of the policy")],
 )
 def test_a_hostile_repeat_entry_is_one_positioned_line(tmp_path, stage1, repeat, message):
     path = write_program(tmp_path / "program.json", stage1, result({"1-": SACCADE}))

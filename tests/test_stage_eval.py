@@ -122,7 +122,7 @@ def test_program_eval_is_the_frozen_program_played_again(greedy):
 def test_program_eval_takes_a_repeatable_action_again():
     """A greedy episode that took the same action three times at 1X before it left: as a program that
     stops after an unchanged step it fails after one action; with 1X among its repeat states it plays the
-    greedy episode whole."""
+    greedy episode whole; allowed two tries in a row there it stops after the second."""
     def result(trace, final, success):
         return ev.EpisodeResult("greedy", 0, success, len(trace), 0, 0, 0, tuple(trace), final, False, 0.0)
 
@@ -131,8 +131,10 @@ def test_program_eval_takes_a_repeatable_action_again():
             result([("XX", SACCADE), ("1X", TRACK)], "11", True)]
     stop = ev.as_program(runs, policy, 1)
     assert (stop["success_rate"], stop["mean_actions"], stop["stopped_unchanged"]) == (0.5, 2.0, 1)
-    again = ev.as_program(runs, policy, 1, repeat={"1X"})
+    again = ev.as_program(runs, policy, 1, repeat={"1X": 3})
     assert (again["success_rate"], again["mean_actions"], again["stopped_unchanged"]) == (1.0, 3.0, 0)
+    bounded = ev.as_program(runs, policy, 1, repeat={"1X": 2})  # the second unchanged try in a row ends it
+    assert (bounded["success_rate"], bounded["mean_actions"], bounded["stopped_unchanged"]) == (0.5, 2.5, 1)
 
 
 @pytest.mark.parametrize("greedy", [{"XX": TRACK}, {"XX": SACCADE, "1X": TRACK}, {}])

@@ -72,8 +72,9 @@ class Program:
     spec: str | None = None  # the spec file it was written for (relative to programs.yaml)
     stop_unchanged: bool = False  # learned: an action that left its state as it was ends it (Φ̇ = 0)
     # learned: the state codes (predicate values in ``state`` order) whose action is taken again although
-    # it left the state unchanged: it is not stuck there (dedsctl/learning/episodic.py, ``repeatable``)
-    repeat: frozenset[str] = frozenset()
+    # it left the state unchanged (it is not stuck there), each with the most tries in a row it may take
+    # there (dedsctl/learning/episodic.py, ``repeatable``)
+    repeat: Mapping[str, int] = field(default_factory=dict)
     posture: PostureModel | None = None  # learned: the saccade's empirical model it was learned with
 
     def choose(self, state: Mapping[str, str]) -> str | None:

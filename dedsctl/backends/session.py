@@ -8,7 +8,8 @@ its goal predicate reads 1 or its action cap; its own predicate then reads the g
 (−, 0 or 1), and X before it ever ran (Fig. 1 of Hart, Sen & Grupen: a program is one temporally
 extended action with three outcomes); a learned program also stops when an action leaves its state
 unchanged (``Program.stop_unchanged``), unless that action is one it may repeat there (``Program.repeat``:
-it was not stuck in that state in training).  A program's predicates are those of the spec it was written for.
+it was not stuck in that state in training), and then after as many tries in a row as training's rate of
+leaving gives it.  A program's predicates are those of the spec it was written for.
 
 Nothing here imports a simulator: the robot (e.g. ``robots/dexter/session.py``) builds its world, body
 and experimenter and hands them over.
@@ -162,6 +163,7 @@ class EpisodicSession:
         actions = 0
         state = self.observe(preds)
         steps = []  # its own level's steps: where the MMI finds its inner events
+        in_a_row = 0  # the last tries in a row that left the state as it was
         while actions < (cap or prog.cap) and state[prog.goal] != "1":
             choice = prog.choose(state)
             if choice is None:
@@ -171,7 +173,10 @@ class EpisodicSession:
             nxt = self.observe(preds)
             steps.append({"action": choice, "state": state, "next": nxt, "result": result})
             unchanged, state = nxt == state, nxt
-            if unchanged and prog.stop_unchanged and "".join(state[b.name] for b in preds) not in prog.repeat:
+            in_a_row = in_a_row + 1 if unchanged else 0
+            if unchanged and prog.stop_unchanged and in_a_row >= prog.repeat.get(
+                "".join(state[b.name] for b in preds), 1
+            ):
                 break  # a learned program's value did not ascend: its convergence event
         value = P(state[prog.goal])
         self.outcomes[name] = P.NO_REFERENCE if value is P.UNKNOWN else value

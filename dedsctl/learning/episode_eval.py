@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -263,7 +263,7 @@ def reference_repeats(ctx: EvalContext, greedy: EpisodeResult) -> bool:
 
 def as_program(
     results: Sequence[EpisodeResult], policy: Mapping[str, str], goal_index: int,
-    repeat: Collection[str] = (),
+    repeat: Mapping[str, int] | None = None,
 ) -> dict[str, Any]:
     """``program_eval``: the greedy episodes as the frozen program (program.json) plays them later.
 
@@ -273,11 +273,13 @@ def as_program(
     up to the first such point, so the program's episode is the greedy one's prefix: it ends at the goal,
     at a state without a policy action (or whose action the greedy chooser could not take), or after an
     action that left the state as it was -- unless that state is in ``repeat`` (the program takes its
-    action again there, as the greedy chooser does).  No episode is played again."""
+    action again there, as the greedy chooser does, up to ``repeat[state]`` tries in a row).  No episode is
+    played again."""
+    repeat = repeat or {}
     successes = actions = holes = unchanged = 0
     for r in results:
         states = [s for s, _ in r.trace] + [r.final]
-        n, ok = 0, False
+        n, ok, in_a_row = 0, False, 0
         for i, (code, action) in enumerate(r.trace):
             if policy.get(code) != action:
                 holes += 1
@@ -286,7 +288,8 @@ def as_program(
             if states[i + 1][goal_index] == "1":
                 ok = True
                 break
-            if states[i + 1] == code and code not in repeat:
+            in_a_row = in_a_row + 1 if states[i + 1] == code else 0
+            if in_a_row and in_a_row >= repeat.get(code, 1):
                 unchanged += 1
                 break
         else:
@@ -364,7 +367,8 @@ class PendingEvaluation:
     def cancel(self) -> None:
         self.runner.close()
 
-    def finish(self, greedy: Mapping[str, str], repeat: Collection[str] = ()) -> dict[str, dict[str, Any]]:
+    def finish(self, greedy: Mapping[str, str], repeat: Mapping[str, int] | None = None
+               ) -> dict[str, dict[str, Any]]:
         """The three evaluations and ``program_eval`` (``repeat``: the program's states where it takes an
         action that left its state unchanged again, :func:`as_program`)."""
         results = self.runner.finish(dict(greedy))

@@ -361,10 +361,11 @@ def _stuck(counts: Mapping[tuple[str, str], tuple[int, int]], cap: int) -> dict[
     return out
 
 
-def repeatable(policy: Mapping[str, str], episodes: list[EpisodeRecord], cap: int) -> set[str]:
-    """The policy states whose action a frozen program takes again when it left the state unchanged: those
-    where it is not stuck (it left that state in more than 1/``cap`` of its recorded tries,
-    :func:`stuck_actions`).
+def repeatable(policy: Mapping[str, str], episodes: list[EpisodeRecord], cap: int) -> dict[str, int]:
+    """The policy states whose action a frozen program takes again when it left the state unchanged, each
+    with how many tries in a row it may take there: those where the action is not stuck (it left the state
+    in more than 1/``cap`` of its recorded tries, :func:`stuck_actions`), ⌈tries / tries that left⌉ of them
+    -- the mean number of tries to leave at the rate training saw (``cap`` where it was never tried).
 
     Why: a learned program stops after an action that left its state as it was (its value did not
     ascend: the convergence event of a stuck action, which repeated would spend the cap for nothing).
@@ -372,9 +373,19 @@ def repeatable(policy: Mapping[str, str], episodes: list[EpisodeRecord], cap: in
     try and misses it in another) is what the learner valued there, and the greedy evaluation takes it
     again until it leaves; stopped after its first miss, the program a later stage runs had cut those
     episodes short (on seeds 590–599 the program figure rose from 0.90 to 0.94 for 592 and from 0.94 to
-    0.98 for 591 and 597 with this set; docs/results.md, eleventh revision)."""
-    stuck = stuck_actions(episodes, cap)
-    return {s for s, a in policy.items() if a not in stuck.get(s, set())}
+    0.98 for 591 and 597 with this set; docs/results.md, eleventh revision).  Why the bound: without it a
+    program whose action rarely leaves its state retried it to its own cap on every call, and a later
+    stage calls it up to its cap times an episode -- 400 actions; one stage 3 evaluation had not finished
+    after 73 minutes (docs/results.md, twelfth revision)."""
+    counts = action_tries(episodes)
+    stuck = _stuck(counts, cap)
+    out: dict[str, int] = {}
+    for s, a in policy.items():
+        if a in stuck.get(s, set()):
+            continue
+        n, left = counts.get((s, a), (0, 0))
+        out[s] = -(-n // left) if left else cap
+    return out
 
 
 def frozen_policy(q: Mapping[str, Mapping[str, float]], episodes: list[EpisodeRecord],

@@ -13,7 +13,9 @@ convergence event (§V: absorbing states are convergence events with Φ̇ = 0), 
 hand-written loops (SaccadeTrack's saccades in X−) would spend their cap of 20 actions -- except in the
 states listed under ``repeat`` (optional; written since 2026-12-25): there its action left the state in
 more than 1/cap of its training tries (not stuck: ``episodic.repeatable``, which the stage computes),
-so it is taken again, as the greedy evaluation does, up to the cap.  Written
+so it is taken again, as the greedy evaluation does, up to the number of tries in a row given with the
+state (``{"10-": 4}``: ⌈tries / tries that left⌉ in training; since 2026-12-25, twelfth revision) -- a
+list of states, as written before, allows the cap.  Written
 atomically (dedsctl/fileio.py); read with strict checks,
 every problem one positioned line (hostile files: wrong types, unknown actions or predicates, NaN, huge).
 """
@@ -23,7 +25,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Collection
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +54,8 @@ KEYS = {
 }
 #: keys a program.json may hold: ``posture``, the saccade's empirical model Pr(θ_head | u = u₀) the
 #: program was learned with ({"postures": [[pan, tilt], ...], "weights": [...]}; stage 1 writes it)
-#: ``repeat``, the policy states whose action is taken again when it left the state unchanged
+#: ``repeat``, the policy states whose action is taken again when it left the state unchanged, each with
+#: the most tries in a row ({"10-": 4}; a list of states: up to the cap)
 OPTIONAL = {"posture", "repeat"}
 MAX_CELLS = 10_000
 
@@ -65,7 +68,7 @@ def program_data(
     features: dict[str, str] | None = None,
     cap: int | None = None,
     posture: PostureModel | None = None,
-    repeat: Collection[str] | None = None,
+    repeat: Mapping[str, int] | None = None,
 ) -> dict[str, Any]:
     """The program.json content of a trained stage (a LearningStage and its TrainingResult); ``repeat``
     (``episodic.repeatable`` of its training episodes) is written when given."""
@@ -83,7 +86,7 @@ def program_data(
         "posture": {"postures": [list(p) for p in posture.postures], "weights": list(posture.weights)}}
     policy = {s: a for s, a in sorted(result.greedy.items()) if a in stage.actions}
     if repeat is not None:
-        extra["repeat"] = sorted(s for s in repeat if s in policy)
+        extra["repeat"] = {s: int(repeat[s]) for s in sorted(repeat) if s in policy}
     return {
         "format": FORMAT,
         "version": VERSION,
@@ -108,7 +111,7 @@ def write_program(
     features: dict[str, str] | None = None,
     cap: int | None = None,
     posture: PostureModel | None = None,
-    repeat: Collection[str] | None = None,
+    repeat: Mapping[str, int] | None = None,
 ) -> Path:
     """Write ``path`` (program.json) atomically; the spec is recorded relative to its directory."""
     path = Path(path)
@@ -254,12 +257,17 @@ def read_program(path: str | Path) -> Program:
         raise ck.fail("spec must be the path of the spec it was learned on", "spec")
     spec_path = (Path(file).resolve().parent / spec).resolve()
     posture = _check_posture(ck, data["posture"]) if "posture" in data else None
-    repeat = data.get("repeat", [])
-    if not isinstance(repeat, list) or not all(isinstance(r, str) for r in repeat):
-        raise ck.fail("repeat must be a list of policy states", "repeat")
-    for r in repeat:
+    repeat = data.get("repeat", {})
+    if isinstance(repeat, list) and all(isinstance(r, str) for r in repeat):
+        repeat = dict.fromkeys(repeat, cap)  # the first format: up to the cap
+    what = 'repeat must map policy states to the tries in a row, 1 ≤ n ≤ cap: {"10-": 4}'
+    if not isinstance(repeat, dict):
+        raise ck.fail(what, "repeat")
+    for r, n in repeat.items():
         if r not in policy:
             raise ck.fail(f"repeat: {r!r} is not a state of the policy"[:200], "repeat")
+        if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= cap:
+            raise ck.fail(what, "repeat")
     return Program(
         name=name,
         goal=goal,
@@ -271,7 +279,7 @@ def read_program(path: str | Path) -> Program:
         spec=str(spec_path),
         stop_unchanged=True,
         posture=posture,
-        repeat=frozenset(repeat),
+        repeat=dict(repeat),
     )
 
 

@@ -27,7 +27,7 @@ import dataclasses
 import json
 import os
 import time
-from collections.abc import Callable, Collection, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -357,7 +357,7 @@ def start_gif(out: Path, opener: Any, session: Any, stage: Any, greedy: Mapping[
 
 
 def write_program(path: Path, stage: Any, result: Any, posture: Any = None,
-                  repeat: Collection[str] | None = None) -> None:
+                  repeat: Mapping[str, int] | None = None) -> None:
     from dedsctl.learning.programfile import write_program as write
 
     write(path, stage, result, posture=posture, repeat=repeat)
