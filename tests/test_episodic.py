@@ -391,7 +391,8 @@ def test_a_repeat_bound_is_at_least_one_and_within_the_cap(left, cap):
     if sum(left) * cap <= len(left):
         assert bound == {}
     else:
-        assert 1 <= bound["1X"] <= cap and bound["1X"] * sum(left) >= len(left) > (bound["1X"] - 1) * sum(left)
+        n = bound["1X"]
+        assert 1 <= n <= cap and n * sum(left) >= len(left) > (n - 1) * sum(left)
 
 
 class Flaky(ChainWorld):
