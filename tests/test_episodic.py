@@ -364,8 +364,8 @@ def test_frozen_policy_reads_tries_stuck_actions_and_the_span_off_the_episodes()
 
 def test_repeatable_states_are_the_policy_states_whose_action_is_not_stuck():
     """A frozen program takes its action again after it left the state unchanged only where that action
-    left the state in more than 1/cap of its tries (it may leave on a later try), up to ⌈tries / left⌉
-    tries in a row (the cap where it was never tried); a stuck one is not repeated."""
+    left the state in more than 1/cap of its tries (it may leave on a later try), up to ⌈(n + 2) / (k + 1)⌉
+    tries in a row for n tries of which k left (Laplace's rate); a stuck one is not repeated."""
     def step(s, a, y):
         return {"state": s, "action": a, "next": y}
 
@@ -374,25 +374,26 @@ def test_repeatable_states_are_the_policy_states_whose_action_is_not_stuck():
     steps += [step("X-", A, "0-")]  # always leaves
     eps = [NS(steps=steps)]
     policy = {"1X": A, "0-": B, "X-": A, "XX": B}  # XX: never tried from there (not stuck either)
-    assert repeatable(policy, eps, cap=20) == {"1X": 4, "X-": 1, "XX": 20}
-    assert repeatable(policy, eps, cap=4) == {"X-": 1, "XX": 4}  # 1 of 4 ≤ 1/4: stuck at a cap of 4
-    assert repeatable({"0-": A}, eps, cap=20) == {"0-": 20}  # A was never tried at 0-
-    two_of_five = [NS(steps=[step("10-", B, "10-")] * 3 + [step("10-", B, "111")] * 2)]
-    assert repeatable({"10-": B}, two_of_five, cap=20) == {"10-": 3}  # ⌈5 / 2⌉
+    assert repeatable(policy, eps, cap=20) == {"1X": 3, "X-": 2, "XX": 2}  # ⌈6/2⌉, ⌈3/2⌉, ⌈2/1⌉
+    assert repeatable(policy, eps, cap=4) == {"X-": 2, "XX": 2}  # 1 of 4 ≤ 1/4: stuck at a cap of 4
+    assert repeatable({"0-": A}, eps, cap=20) == {"0-": 2}  # A was never tried at 0-
+    two_of_eleven = [NS(steps=[step("10-", B, "10-")] * 9 + [step("10-", B, "111")] * 2)]
+    assert repeatable({"10-": B}, two_of_eleven, cap=20) == {"10-": 5}  # ⌈13 / 3⌉
 
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.booleans(), min_size=1, max_size=40), st.integers(2, 30))
 def test_a_repeat_bound_is_at_least_one_and_within_the_cap(left, cap):
-    """Whatever the tries, a repeatable state's bound n satisfies 1 ≤ n ≤ cap and n · (tries that left)
-    ≥ tries (the mean number of tries to leave, rounded up)."""
+    """Whatever the tries, a repeatable state's bound b satisfies 2 ≤ b ≤ cap and is the mean number of
+    tries to leave at Laplace's rate, rounded up (or the cap)."""
     steps = [{"state": "1X", "action": A, "next": "11" if x else "1X"} for x in left]
     bound = repeatable({"1X": A}, [NS(steps=steps)], cap)
     if sum(left) * cap <= len(left):
         assert bound == {}
     else:
-        n = bound["1X"]
-        assert 1 <= n <= cap and n * sum(left) >= len(left) > (n - 1) * sum(left)
+        b, n, k = bound["1X"], len(left), sum(left)
+        assert 2 <= b <= cap
+        assert b == cap or b * (k + 1) >= n + 2 > (b - 1) * (k + 1)
 
 
 class Flaky(ChainWorld):

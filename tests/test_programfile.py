@@ -232,10 +232,10 @@ class Retrying(Scripted):
 
 
 def test_a_learned_program_repeats_an_action_that_was_not_stuck_in_training(tmp_path, stage1):
-    """``repeat`` (written from the training episodes): at 1- the saccade left the state in 1 of its 3
-    tries, so the program takes it again after a try that left 1- as it was, up to 3 tries in a row, and
-    reaches its goal on the third; with 1 in 2 it may take 2 and stops after the second; without the
-    entry it stops after the first.  A stuck action is not listed."""
+    """``repeat`` (written from the training episodes): at 1- the saccade left the state in 1 of its 4
+    tries, so the program takes it again after a try that left 1- as it was, up to ⌈6/2⌉ = 3 tries in a
+    row, and reaches its goal on the third; with 1 in 2 it may take ⌈4/2⌉ = 2 and stops after the second;
+    without the entry it stops after the first.  A stuck action is not listed."""
     def step(s, a, y):
         return {"state": s, "action": a, "next": y, "reward": 0.0}
 
@@ -245,7 +245,7 @@ def test_a_learned_program_repeats_an_action_that_was_not_stuck_in_training(tmp_
         res = NS(greedy={"1-": SACCADE, "X-": TRACK}, goal_outcomes={"-": 1, "0": 0, "1": 1}, episodes=eps)
         return write_program(tmp, stage1, res, repeat=repeatable(res.greedy, eps, stage1.cap))
 
-    path = learned(tmp_path / "program.json", 3)
+    path = learned(tmp_path / "program.json", 4)
     assert json.loads(path.read_text())["repeat"] == {"1-": 3}
     prog = read_program(path)
     assert prog.repeat == {"1-": 3}

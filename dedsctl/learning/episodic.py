@@ -364,8 +364,10 @@ def _stuck(counts: Mapping[tuple[str, str], tuple[int, int]], cap: int) -> dict[
 def repeatable(policy: Mapping[str, str], episodes: list[EpisodeRecord], cap: int) -> dict[str, int]:
     """The policy states whose action a frozen program takes again when it left the state unchanged, each
     with how many tries in a row it may take there: those where the action is not stuck (it left the state
-    in more than 1/``cap`` of its recorded tries, :func:`stuck_actions`), ⌈tries / tries that left⌉ of them
-    -- the mean number of tries to leave at the rate training saw (``cap`` where it was never tried).
+    in more than 1/``cap`` of its recorded tries, :func:`stuck_actions`), ⌈(n + 2) / (k + 1)⌉ of them for
+    n tries of which k left -- the mean number of tries to leave at Laplace's estimate of the rate training
+    saw, (k + 1) / (n + 2), so an action that always left is allowed one more try after a miss (at most
+    ``cap``).
 
     Why: a learned program stops after an action that left its state as it was (its value did not
     ascend: the convergence event of a stuck action, which repeated would spend the cap for nothing).
@@ -384,7 +386,7 @@ def repeatable(policy: Mapping[str, str], episodes: list[EpisodeRecord], cap: in
         if a in stuck.get(s, set()):
             continue
         n, left = counts.get((s, a), (0, 0))
-        out[s] = -(-n // left) if left else cap
+        out[s] = min(cap, -(-(n + 2) // (left + 1)))
     return out
 
 

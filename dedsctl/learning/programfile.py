@@ -14,7 +14,7 @@ hand-written loops (SaccadeTrack's saccades in X−) would spend their cap of 20
 states listed under ``repeat`` (optional; written since 2026-12-25): there its action left the state in
 more than 1/cap of its training tries (not stuck: ``episodic.repeatable``, which the stage computes),
 so it is taken again, as the greedy evaluation does, up to the number of tries in a row given with the
-state (``{"10-": 4}``: ⌈tries / tries that left⌉ in training; since 2026-12-25, twelfth revision) -- a
+state (``{"10-": 5}``: ⌈(n + 2)/(k + 1)⌉ for n training tries of which k left; since 2026-12-25) -- a
 list of states, as written before, allows the cap.  Written
 atomically (dedsctl/fileio.py); read with strict checks,
 every problem one positioned line (hostile files: wrong types, unknown actions or predicates, NaN, huge).
