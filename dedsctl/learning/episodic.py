@@ -375,10 +375,10 @@ def repeatable(policy: Mapping[str, str], episodes: list[EpisodeRecord], cap: in
     try and misses it in another) is what the learner valued there, and the greedy evaluation takes it
     again until it leaves; stopped after its first miss, the program a later stage runs had cut those
     episodes short (on seeds 590–599 the program figure rose from 0.90 to 0.94 for 592 and from 0.94 to
-    0.98 for 591 and 597 with this set; docs/results.md, eleventh revision).  Why the bound: without it a
-    program whose action rarely leaves its state retried it to its own cap on every call, and a later
-    stage calls it up to its cap times an episode -- 400 actions; one stage 3 evaluation had not finished
-    after 73 minutes (docs/results.md, twelfth revision)."""
+    0.98 for 591 and 597 with this set and no bound; docs/results.md, eleventh revision).
+    Why the bound: without it a program whose action rarely leaves its state retried it to its own cap on
+    every call, and a later stage calls it up to its cap times an episode -- 400 actions; one stage 3
+    evaluation had not finished after 73 minutes (docs/results.md, twelfth revision)."""
     counts = action_tries(episodes)
     stuck = _stuck(counts, cap)
     out: dict[str, int] = {}
