@@ -383,7 +383,7 @@ def test_repeatable_states_are_the_policy_states_whose_action_is_not_stuck():
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.booleans(), min_size=1, max_size=40), st.integers(2, 30))
-def test_a_repeat_bound_is_at_least_one_and_within_the_cap(left, cap):
+def test_a_repeat_bound_is_at_least_two_and_within_the_cap(left, cap):
     """Whatever the tries, a repeatable state's bound b satisfies 2 ≤ b ≤ cap and is the mean number of
     tries to leave at Laplace's rate, rounded up (or the cap)."""
     steps = [{"state": "1X", "action": A, "next": "11" if x else "1X"} for x in left]

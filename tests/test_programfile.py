@@ -268,6 +268,15 @@ def test_a_repeat_list_of_the_first_format_allows_the_cap(tmp_path, stage1):
     assert Retrying(prog).run_program("SaccadeTrack")["actions"] == 3
 
 
+def test_a_repeat_bound_is_written_within_the_programs_cap(tmp_path, stage1):
+    """A bound from a longer training cap than the program's is written as the program's cap, so the
+    file reads back (read_program holds every bound to 1 ≤ n ≤ cap)."""
+    path = write_program(tmp_path / "program.json", stage1, result({"1-": SACCADE}), cap=5,
+                         repeat={"1-": 20})
+    assert json.loads(path.read_text())["repeat"] == {"1-": 5}
+    assert read_program(path).repeat == {"1-": 5}
+
+
 REPEAT_MUST = 'repeat must map policy states to the tries in a row, 1 ≤ n ≤ cap: {"10-": 4}'
 
 

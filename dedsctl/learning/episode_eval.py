@@ -289,7 +289,7 @@ def as_program(
                 ok = True
                 break
             in_a_row = in_a_row + 1 if states[i + 1] == code else 0
-            if in_a_row and in_a_row >= repeat.get(code, 1):
+            if in_a_row >= repeat.get(code, 1):
                 unchanged += 1
                 break
         else:

@@ -85,8 +85,9 @@ def program_data(
     extra: dict[str, Any] = {} if posture is None else {
         "posture": {"postures": [list(p) for p in posture.postures], "weights": list(posture.weights)}}
     policy = {s: a for s, a in sorted(result.greedy.items()) if a in stage.actions}
-    if repeat is not None:
-        extra["repeat"] = {s: int(repeat[s]) for s in sorted(repeat) if s in policy}
+    limit = int(cap if cap is not None else stage.cap)
+    if repeat is not None:  # within the cap written beside it, which read_program holds it to
+        extra["repeat"] = {s: min(int(repeat[s]), limit) for s in sorted(repeat) if s in policy}
     return {
         "format": FORMAT,
         "version": VERSION,
@@ -96,7 +97,7 @@ def program_data(
         "state": state,
         "actions": list(stage.actions),
         "policy": policy,
-        "cap": int(cap if cap is not None else stage.cap),
+        "cap": limit,
         "features": dict(stage.features if features is None else features),
         "outcome": outcome,
         **extra,
