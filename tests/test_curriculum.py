@@ -79,16 +79,19 @@ def test_the_cli_refuses_a_bad_curriculum_in_one_line_exit_2(tmp_path):
 
 def test_the_replay_option_offers_what_the_learner_knows():
     from dedsctl.cli.options import (
+        EPSILON_DRAW_CHOICES,
+        EPSILON_DRAW_DEFAULT,
         PRESENTATION_CHOICES,
         PRESENTATION_DEFAULT,
         REPLAY_CHOICES,
         REPLAY_DEFAULT,
     )
-    from dedsctl.learning.episodic import PRESENTATIONS, REPLAYS, EpisodicSettings
+    from dedsctl.learning.episodic import EPSILON_DRAWS, PRESENTATIONS, REPLAYS, EpisodicSettings
 
     assert REPLAYS == REPLAY_CHOICES and EpisodicSettings().replay == REPLAY_DEFAULT
     assert PRESENTATIONS == PRESENTATION_CHOICES
     assert EpisodicSettings().presentations == PRESENTATION_DEFAULT
+    assert EPSILON_DRAWS == EPSILON_DRAW_CHOICES and EpisodicSettings().epsilon_draw == EPSILON_DRAW_DEFAULT
 
 
 @pytest.mark.parametrize(
@@ -106,6 +109,7 @@ def test_the_replay_option_offers_what_the_learner_knows():
         (["--robot", "quadruped", "--replay", "model"], "for episodic robots"),
         (["--robot", "quadruped", "--no-untried-goal"], "for episodic robots"),
         (["--robot", "quadruped", "--skip-stayed"], "for episodic robots"),
+        (["--robot", "quadruped", "--epsilon-draw", "least-tried"], "for episodic robots"),
         (["--robot", "quadruped", "--presentations", "independent"], "for episodic robots"),
         (["--robot", "dexter", "--spec", str(SPECS / "dexter-stage1.yaml"), "--lcb-c", "-0.5"],
          "lcb_c must be a number ≥ 0"),
@@ -149,9 +153,12 @@ def test_a_curriculum_runs_its_stages_in_order_and_writes_the_table(stand_in, tm
     assert json.loads((run / "config.json").read_text())["learning"]["lcb_c"] == 0.25
     assert json.loads((run / "config.json").read_text())["learning"]["skip_stayed"] is False
     assert json.loads((run / "config.json").read_text())["learning"]["presentations"] == "stratified"
+    assert json.loads((run / "config.json").read_text())["learning"]["epsilon_draw"] == "uniform"
     cur.run_curriculum(str(p), out, 3, 1, 1, 2, True, figures=False, replay="none",  # every stage's
                        untried_first=True, untried_goal=False, lcb_c=0.0, presentations="independent",
-                       skip_stayed=False)
+                       skip_stayed=False, epsilon_draw="least-tried")
+    assert json.loads((run / "config.json").read_text())["learning"]["epsilon_draw"] == "least-tried"
+    assert json.loads((out / "config.json").read_text())["epsilon_draw"] == "least-tried"
     assert json.loads((run / "config.json").read_text())["learning"]["presentations"] == "independent"
     assert json.loads((out / "config.json").read_text())["presentations"] == "independent"
     assert json.loads((out / "config.json").read_text())["replay"] == "none"

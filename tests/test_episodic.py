@@ -295,6 +295,58 @@ def test_choose_passes_over_actions_that_stayed_unless_every_one_did():
     assert explored == {A, B}  # the ε branch stays uniform over every enabled action
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.sampled_from("abcdef"), min_size=1, max_size=6, unique=True),
+    st.dictionaries(st.sampled_from("abcdef"), st.integers(0, 5), max_size=6),
+    st.integers(0, 2**32 - 1),
+)
+def test_a_least_tried_epsilon_step_takes_an_enabled_action_taken_least_often(enabled, tries, seed):
+    """Brute force apart: the fewest tries among the enabled actions (absent = 0), and the ε step's pick
+    has exactly that many."""
+    a, how = choose({}, "s", enabled, 1.0, np.random.default_rng(seed), tries=tries)
+    fewest = min(tries.get(b, 0) for b in enabled)
+    assert how == "explore" and a in enabled and tries.get(a, 0) == fewest
+
+
+def test_least_tried_exploration_keeps_the_rate_and_draws_uniform_exploration_by_default():
+    """``epsilon_draw: uniform`` draws exactly what the paper's ε-greedy drew (the same Generator calls), and
+    ``least-tried`` changes which action an ε step takes, not how many steps explore."""
+    q = {"s": {A: 1.0, B: 0.0}}
+    plain = [choose(q, "s", [A, B], 0.2, np.random.default_rng(s)) for s in range(400)]
+    least = [choose(q, "s", [A, B], 0.2, np.random.default_rng(s), tries={A: 7, B: 3}) for s in range(400)]
+    assert [how for _, how in plain] == [how for _, how in least]  # the same ε draws
+    assert {a for a, how in least if how == "explore"} == {B}
+    assert {a for a, how in plain if how == "explore"} == {A, B}
+    default = EpisodicSettings()
+    assert default.epsilon_draw == "uniform"
+    same = [train(ChainWorld(), toy_stage(), EpisodicSettings(episodes=6, epsilon_draw=e), seed=4).episodes
+            for e in ("uniform", "uniform")]
+    assert [[st_["action"] for st_ in r.steps] for r in same[0]] == [[st_["action"] for st_ in r.steps]
+                                                                    for r in same[1]]
+
+
+def test_least_tried_exploration_balances_the_tries_a_state_gets():
+    """ChainWorld trained with every step exploring (ε = 1): least-tried never lets an action of a state
+    fall more than one try behind another there, while uniform ε does (so the check can fail)."""
+    def spread(draw: str) -> int:
+        res = train(ChainWorld(), toy_stage(), EpisodicSettings(episodes=8, epsilon=1.0, epsilon_draw=draw),
+                    seed=1)
+        counts: dict[str, dict[str, int]] = {}
+        for rec in res.episodes:
+            for st_ in rec.steps:
+                row = counts.setdefault(st_["state"], {a: 0 for a in toy_stage().enabled(st_["state"])})
+                row[st_["action"]] += 1
+        return max(max(r.values()) - min(r.values()) for r in counts.values())
+
+    assert spread("least-tried") <= 1 < spread("uniform")
+
+
+def test_an_unknown_exploration_is_refused():
+    with pytest.raises(UserError, match="epsilon_draw is one of uniform, least-tried"):
+        EpisodicSettings(epsilon_draw="boltzmann")
+
+
 def test_greedy_policy_breaks_ties_by_row_order_and_has_no_action_where_the_value_is_flat():
     q = {"XX": {A: 0.0, B: 0.0}, "1X": {A: 0.1, B: 0.3}, "10": {A: 0.2, B: 0.2}, "11": {}}
     assert greedy_policy(q) == {"1X": B, "10": A}

@@ -2,7 +2,7 @@
 
     dedsctl curriculum robots/dexter/curriculum.yaml --out DIR [--seed S] [--trials K] [--jobs J]
                        [--episodes N] [--eval-episodes N] [--no-figures] [--force] [--lcb-c C]
-                       [--presentations stratified|independent]
+                       [--presentations stratified|independent] [--epsilon-draw uniform|least-tried]
 
 stdout carries the stages x trials table and then the directory; progress goes to stderr.
 The work is :mod:`dedsctl.learning.curriculum`'s.
@@ -17,6 +17,7 @@ import click
 
 from dedsctl.cli import main
 from dedsctl.cli.options import (
+    epsilon_draw_option,
     frozen_lcb_option,
     json_option,
     presentations_option,
@@ -58,6 +59,7 @@ def usable_cpus() -> int:
 @untried_first_option
 @untried_goal_option
 @skip_stayed_option
+@epsilon_draw_option
 @frozen_lcb_option
 @json_option("print the summary as one JSON object instead of the table")
 def curriculum(**opts: Any) -> None:
@@ -85,7 +87,7 @@ def curriculum(**opts: Any) -> None:
                          progress, on_done, replay=opts["replay"],
                          untried_first=opts["untried_first"], untried_goal=opts["untried_goal"],
                          lcb_c=opts["lcb_c"], presentations=opts["presentations"],
-                         skip_stayed=opts["skip_stayed"])
+                         skip_stayed=opts["skip_stayed"], epsilon_draw=opts["epsilon_draw"])
     if opts["as_json"]:
         click.echo(json.dumps({"run": str(res.parent), "aggregate": res.aggregate,
                                "wall_seconds": res.wall_seconds}))

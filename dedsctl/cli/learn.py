@@ -26,6 +26,7 @@ import click
 from dedsctl.cli import main
 from dedsctl.cli.options import (
     backend_option,
+    epsilon_draw_option,
     json_option,
     learner_options,
     learner_settings,
@@ -144,6 +145,7 @@ def _report(out: Path, summary: dict[str, Any], as_json: bool) -> None:
 @untried_first_option
 @untried_goal_option
 @skip_stayed_option
+@epsilon_draw_option
 def learn(**opts: Any) -> None:
     """Learn a task (default turn-ccw) on-line inside the DEDS supervisor; print the run directory."""
     from dedsctl.learning import get_task, trials
@@ -159,9 +161,9 @@ def learn(**opts: Any) -> None:
             return _learn_stage(opts)
     if (opts["episodes"] or opts["programs"] or opts["replay"] or opts["presentations"]
             or opts["untried_first"] is not None or opts["untried_goal"] is not None
-            or opts["skip_stayed"] is not None):
+            or opts["skip_stayed"] is not None or opts["epsilon_draw"]):
         raise UserError("--episodes, --program, --replay, --presentations, --untried-first, "
-                        "--untried-goal and --skip-stayed are for episodic robots (dexter)")
+                        "--untried-goal, --skip-stayed and --epsilon-draw are for episodic robots (dexter)")
     if opts["resume"]:
         return _resume(opts)
     if not opts["robot"]:
@@ -322,7 +324,7 @@ def _learn_stage(opts: dict[str, Any]) -> None:
                                                                opts["seed"])
     check_claim(out, "run", opts["force"])  # refuse before the simulator starts
     keys = ("alpha", "gamma", "replay", "presentations", "untried_first", "untried_goal", "skip_stayed",
-            "lcb_c")
+            "epsilon_draw", "lcb_c")
     learning = {k: opts[k] for k in keys if opts.get(k) is not None}
     cfg = StageConfig(robot=robot, spec=str(opts["spec"]), out=str(out), task=task,
                       episodes=opts["episodes"] or 25, seed=opts["seed"], programs=tuple(programs),

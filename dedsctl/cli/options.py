@@ -55,6 +55,9 @@ REPLAY_DEFAULT = "experience"
 #: dedsctl.learning.episodic.PRESENTATIONS and EpisodicSettings().presentations (the same reason)
 PRESENTATION_CHOICES = ("stratified", "independent")
 PRESENTATION_DEFAULT = "stratified"
+#: dedsctl.learning.episodic.EPSILON_DRAWS and EpisodicSettings().epsilon_draw (the same reason)
+EPSILON_DRAW_CHOICES = ("uniform", "least-tried")
+EPSILON_DRAW_DEFAULT = "uniform"
 
 
 def untried_first_option(fn: F) -> F:
@@ -112,6 +115,15 @@ def presentations_option(fn: F) -> F:
         help="episodic robots: the experimenter presents in its stated share of the training episodes, "
              "at random places in the run (stratified), or decides each episode alone (independent) "
              f"[{PRESENTATION_DEFAULT}]",
+    )(fn)
+
+
+def epsilon_draw_option(fn: F) -> F:
+    """``--epsilon-draw``: which enabled action an episodic learner's ε step takes."""
+    return click.option(
+        "--epsilon-draw", type=click.Choice(EPSILON_DRAW_CHOICES), default=None,
+        help="episodic robots: an ε step takes any enabled action (uniform) or one of those taken least "
+             f"often in its state so far (least-tried); the rate stays ε [{EPSILON_DRAW_DEFAULT}]",
     )(fn)
 
 

@@ -147,12 +147,14 @@ class CurriculumTrial:
     lcb_c: float | None = None  # --lcb-c: every stage's frozen program (EpisodicSettings.lcb_c) [its default]
     presentations: str | None = None  # --presentations: every stage's (EpisodicSettings) [its default]
     skip_stayed: bool | None = None  # --skip-stayed: every stage's (EpisodicSettings) [its default]
+    epsilon_draw: str | None = None  # --epsilon-draw: every stage's (EpisodicSettings) [its default]
 
     def learning(self) -> dict[str, Any]:
         """The EpisodicSettings fields the command line set (the others keep their defaults)."""
         given = {"replay": self.replay, "untried_first": self.untried_first,
                  "untried_goal": self.untried_goal, "lcb_c": self.lcb_c,
-                 "presentations": self.presentations, "skip_stayed": self.skip_stayed}
+                 "presentations": self.presentations, "skip_stayed": self.skip_stayed,
+                 "epsilon_draw": self.epsilon_draw}
         return {k: v for k, v in given.items() if v is not None}
 
 
@@ -277,7 +279,8 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
                    on_done: Callable[[trials.TrialOutcome], None] = lambda o: None,
                    replay: str | None = None, untried_first: bool | None = None,
                    untried_goal: bool | None = None, lcb_c: float | None = None,
-                   presentations: str | None = None, skip_stayed: bool | None = None) -> CurriculumResult:
+                   presentations: str | None = None, skip_stayed: bool | None = None,
+                   epsilon_draw: str | None = None) -> CurriculumResult:
     """Claim ``out`` (a curriculum directory), run the trials, write summary.json and table.md.
 
     ``jobs`` processes: over the trials when there are several, else over one trial's evaluation
@@ -291,14 +294,14 @@ def run_curriculum(path: str, out: str | Path, seed: int, n_trials: int, jobs: i
         queued = [
             CurriculumTrial(i, seed + i, str(parent / f"trial-{i:02d}") if n_trials > 1 else str(parent),
                             str(Path(path).resolve()), episodes, eval_episodes, figures, eval_jobs, replay,
-                            untried_first, untried_goal, lcb_c, presentations, skip_stayed)
+                            untried_first, untried_goal, lcb_c, presentations, skip_stayed, epsilon_draw)
             for i in range(n_trials)
         ]
         rundir.atomic_write_json(parent / "config.json", {
             "kind": "curriculum", "curriculum": str(Path(path).resolve()), "robot": cur.robot,
             "seed": seed, "trials": n_trials, "jobs": jobs, "episodes": episodes, "replay": replay,
             "untried_first": untried_first, "untried_goal": untried_goal, "lcb_c": lcb_c,
-            "presentations": presentations, "skip_stayed": skip_stayed,
+            "presentations": presentations, "skip_stayed": skip_stayed, "epsilon_draw": epsilon_draw,
             "eval_episodes": eval_episodes or cur.eval_episodes, "figures": figures,
             "stages": [vars(s) for s in cur.stages], "versions": rundir.versions(),
         })

@@ -83,6 +83,9 @@ STRATA_STREAM = 2**31 - 2
 #: schedule over the stage's episodes (``stratified``: the experimenter presents in the stated share of
 #: them, as the paper's "during 25 % of these learning episodes") or draws it alone (``independent``)
 PRESENTATIONS = ("stratified", "independent")
+#: ``epsilon_draw``: an ε step takes an enabled action uniformly (``uniform``, the paper's ε-greedy) or
+#: uniformly among those taken least often in its state so far (``least-tried``; :func:`choose`)
+EPSILON_DRAWS = ("uniform", "least-tried")
 #: ``posture``: a later stage's saccade draws from the posture model its learned programs carry
 #: (``carried``: stage 1's Pr(θ_head | u = u₀), dedsctl/learning/posture.py) or from the uniform grid
 POSTURES = ("carried", "uniform")
@@ -104,6 +107,7 @@ class EpisodicSettings:
     untried_first: bool = False  # a greedy step tries an enabled action never taken in s first (choose())
     untried_goal: bool = True  # ... only where the goal predicate reads 0 (its stimulus is there; choose())
     skip_stayed: bool = False  # a greedy step passes over actions that left this state as it was this episode
+    epsilon_draw: str = "uniform"  # uniform | least-tried: which action an ε step takes (choose())
     lcb_c: float = 0.25  # the frozen program ranks Q(s, a) − c · span / √n(s, a) (greedy_policy); 0: by Q
     presentations: str = "stratified"  # stratified | independent: the experimenter's schedule (train())
 
@@ -129,6 +133,8 @@ class EpisodicSettings:
                 raise UserError(f"{name} must be true or false, not {getattr(self, name)!r}")
         if self.replay not in REPLAYS:
             raise UserError(f"replay is one of {', '.join(REPLAYS)}, not {self.replay!r}")
+        if self.epsilon_draw not in EPSILON_DRAWS:
+            raise UserError(f"epsilon_draw is one of {', '.join(EPSILON_DRAWS)}, not {self.epsilon_draw!r}")
         if self.presentations not in PRESENTATIONS:
             raise UserError(
                 f"presentations is one of {', '.join(PRESENTATIONS)}, not {self.presentations!r}"
@@ -403,8 +409,19 @@ def frozen_policy(q: Mapping[str, Mapping[str, float]], episodes: list[EpisodeRe
 def choose(
     q: dict[str, dict[str, float]], code: str, enabled: list[str], epsilon: float, rng: np.random.Generator,
     untried: set[str] | None = None, stayed: set[str] | None = None,
+    tries: Mapping[str, int] | None = None,
 ) -> tuple[str, str]:
     """ε-greedy over ``enabled`` (uniform with probability ε, else greedy with uniform tie-breaking).
+
+    ``tries`` (``epsilon_draw: least-tried``; train() passes the counts of every action taken in ``code`` so
+    far, over all episodes): an ε step takes, uniformly, one of the enabled actions taken least often
+    there instead of any enabled action.  The rate stays ε; what changes is where it goes.  Why: stage 2
+    presents a graspable object in 6 or 7 of its 25 episodes, and uniform ε left actions untried in the
+    few states those episodes reach (seed 591 on the curriculum of 861c2b8: plain grab never taken at
+    ``11-``, the hand at the ball; 597: reach taken once at ``10-`` against grab's 11), so the frozen
+    policy kept what a first success made greedy.  Least-tried ε spends the same exploratory steps on
+    the gaps first, as a count-based bonus would, without making the greedy step optimistic
+    (``untried_first`` does that, and spent presentations where nothing was graspable).
 
     ``untried`` (``untried_first``, or ``untried_goal`` where the goal reads 0; train() decides): the
     enabled actions never taken in ``code``; a greedy step takes one
@@ -425,7 +442,11 @@ def choose(
     for a in enabled:
         row.setdefault(a, 0.0)
     if rng.random() < epsilon:
-        return enabled[int(rng.integers(len(enabled)))], "explore"
+        pool = enabled
+        if tries is not None:
+            least = min(tries.get(a, 0) for a in enabled)
+            pool = [a for a in enabled if tries.get(a, 0) == least]  # in the supervisor's order: seeded
+        return pool[int(rng.integers(len(pool)))], "explore"
     candidates = [a for a in enabled if a not in stayed] if stayed else enabled
     if not candidates:
         candidates = enabled  # every enabled action has stayed: argmax over all of them again
@@ -484,7 +505,7 @@ def train(
     goal_outcomes = {"-": 0, "0": 0, "1": 0}
     planner = StageModel([b.name for b in stage.predicates]) if settings.replay == "model" else None
     history: list[list[tuple[str, str, float, str, list[str], bool]]] = []  # every episode's transitions
-    tried: set[tuple[str, str]] = set()  # (s, a) taken so far (untried_first)
+    tried: dict[str, dict[str, int]] = {}  # s -> a -> times a was taken in s so far (untried, epsilon_draw)
     strata: list[float | None] = (
         list(presentation_strata(seed, settings.episodes)) if settings.presentations == "stratified"
         else [None] * settings.episodes
@@ -504,10 +525,12 @@ def train(
             if not enabled:
                 break
             untried = settings.untried_first or (settings.untried_goal and state[stage.goal] == "0")
-            fresh = {a for a in enabled if (code, a) not in tried} if untried else None
+            taken = tried.setdefault(code, {})
+            fresh = {a for a in enabled if a not in taken} if untried else None
             action, chosen_by = choose(q, code, enabled, settings.epsilon, rng, fresh,
-                                       stayed.get(code) if settings.skip_stayed else None)
-            tried.add((code, action))
+                                       stayed.get(code) if settings.skip_stayed else None,
+                                       taken if settings.epsilon_draw == "least-tried" else None)
+            taken[action] = taken.get(action, 0) + 1
             result = session.execute(action)
             nxt = session.observe(stage.predicates)
             code2 = stage.code(nxt)
