@@ -25,6 +25,9 @@ ReachGrab -- what decides the chain target (docs/results.md, issue 15, tenth rev
 
 The CPU figure per curriculum is the sum of its stages' training and evaluation seconds, measured in
 the process that ran it (with ``--jobs 2`` and several trials, two curricula shared the two cores).
+Run alone, a curriculum trains in one process and plays its evaluation episodes on both cores, so the
+second time figure estimates that run's wall clock as training + evaluation / 2 (docs/results.md:
+seed 444 alone took 508 s against an estimate of 586 s, seed 497 396 s against its CPU's 739).
 """
 
 from __future__ import annotations
@@ -125,6 +128,11 @@ def targets(summary: dict[str, Any]) -> list[tuple[str, str, bool]]:
     over = sum(c > 600 for c in cpu)
     out.append(("one curriculum ≤ 600 s (CPU s of each, in its process)",
                 f"{min(cpu):.0f}–{max(cpu):.0f}, over 600 in {over}", over == 0))
+    alone = [sum(r["train_seconds"] + r["eval_seconds"] / 2 for r in row["stages"]) for row in summary["rows"]
+             if row["stages"]]
+    over = sum(c > 600 for c in alone)
+    out.append(("one curriculum ≤ 600 s alone on 2 cores (estimate: training + evaluation / 2)",
+                f"{min(alone):.0f}–{max(alone):.0f}, over 600 in {over}", over == 0))
     failed = [row["trial"] for row in summary["rows"] if row["error"]]
     if failed:
         out.append(("trials that failed", ", ".join(map(str, failed)), False))

@@ -6,6 +6,7 @@ are the four-valued predicate values, one letter per predicate in spec order.
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import json
 
@@ -76,6 +77,22 @@ def test_targets_met_and_missed():
     assert not bad["stage 1 mean actions ≤ 1.25 × the reference's"]  # 2.0 > 1.25 × 1.5
     assert not bad["stage 3 chain: ReachGrab, then cond ◁ track(blue) (either composite)"]
     assert bad["stage 2 chain: SaccadeTrack or reach before grab"]
+
+
+def test_the_time_budget_is_read_two_ways():
+    """CPU per curriculum (3 stages × (100 + 50) s = 450 s) and alone on two cores (3 × (100 + 25) = 375 s);
+    one trial with a 400 s evaluation per stage takes 1500 CPU s and 900 s alone: both rows fail."""
+    cpu = "one curriculum ≤ 600 s (CPU s of each, in its process)"
+    alone = "one curriculum ≤ 600 s alone on 2 cores (estimate: training + evaluation / 2)"
+    got = {name: (fig, met) for name, fig, met in ct.targets(_summary(1.7, ""))}
+    assert got[cpu] == ("450–450, over 600 in 0", True) and got[alone] == ("375–375, over 600 in 0", True)
+    slow = copy.deepcopy(_summary(1.7, ""))
+    slow["rows"][0]["stages"] = copy.deepcopy(slow["rows"][0]["stages"])
+    for st_ in slow["rows"][0]["stages"]:
+        st_["eval_seconds"] = 400.0
+    got = {name: (fig, met) for name, fig, met in ct.targets(slow)}
+    assert got[cpu] == ("450–1500, over 600 in 1", False)
+    assert got[alone] == ("375–900, over 600 in 1", False)
 
 
 def test_main_prints_a_table_and_refuses_a_missing_summary(tmp_path, capsys):
