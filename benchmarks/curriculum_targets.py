@@ -19,6 +19,9 @@ paper's four-valued predicate states, one letter per predicate in spec order: X 
   ``cond(saturated) ◁ track(blue)``; the figure in brackets counts either composite of cond and
   track(blue) there (``track(blue) ◁ cond`` too).
 
+``--start-values`` adds, per stage, the certainty-equivalent value of each action at the start state on
+the empirical model pooled over the trials' episodes (:func:`start_values`).
+
 ``--composites`` adds, per trial, stage 3's two composites of cond and track(blue) where the ball is held
 (p_ReachGrab 1) during training: their tries, the tries the MMI paid, and which the frozen chain keeps after
 ReachGrab -- what decides the chain target (docs/results.md, issue 15, tenth revision).
@@ -34,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -164,11 +168,59 @@ def composites(trial_dir: Path) -> dict[str, Any] | None:
     return {**{names[k]: v for k, v in counts.items()}, "kept": names.get(kept or "", "neither")}
 
 
+def start_values(stage_dirs: list[Path], gamma: float = 0.8, sweeps: int = 500
+                 ) -> tuple[str, dict[str, tuple[float, int]]] | None:
+    """The certainty-equivalent Q(s₀, a) of a stage's start state, pooled over the episodes of ``stage_dirs``.
+
+    The empirical model is every recorded step's (state, action) → next state with its mean reward; the
+    last step of an episode that ended in a new reward or at the goal is absorbing, a capped one
+    bootstraps (the learner's own reading, docs/mmi.md); value iteration with the paper's γ.  Pooling the
+    trials' episodes estimates what the paper's return makes each first action worth in this world,
+    far better than any one trial's 25 episodes can, and shows whether the targets that depend on the
+    first choice ask the learner to resolve a real difference (docs/results.md, issue 15).  Stage 1's
+    world is the same in every trial; a later stage's runs each learned programs of their own, so its
+    pool mixes them.  Returns the start state and, per action taken there, (Q, tries)."""
+    tries: dict[tuple[str, str], int] = {}
+    reward: dict[tuple[str, str], float] = {}
+    succ: dict[tuple[str, str], dict[str, int]] = {}
+    start = None
+    for run in stage_dirs:
+        path = run / "episodes.jsonl"
+        if not path.exists():
+            continue
+        with path.open() as fh:
+            for line in fh:
+                e = json.loads(line)
+                steps = e["steps"]
+                for i, st in enumerate(steps):
+                    start = steps[0]["state"] if start is None else start
+                    key = (st["state"], st["action"])
+                    end = i == len(steps) - 1 and bool(e.get("rewarded") or e.get("success"))
+                    tries[key] = tries.get(key, 0) + 1
+                    reward[key] = reward.get(key, 0.0) + float(st["reward"])
+                    nxt = succ.setdefault(key, {})
+                    if not end:
+                        nxt[st["next"]] = nxt.get(st["next"], 0) + 1
+    if start is None:
+        return None
+    value: dict[str, float] = {}
+    q: dict[tuple[str, str], float] = {}
+    for _ in range(sweeps):
+        q = {k: (reward[k] + gamma * sum(c * value.get(y, 0.0) for y, c in succ[k].items())) / n
+             for k, n in tries.items()}
+        value = {}
+        for (state, _), v in q.items():
+            value[state] = max(value.get(state, v), v)
+    return start, {a: (q[(s_, a)], n) for (s_, a), n in sorted(tries.items()) if s_ == start}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dirs", nargs="+", type=Path, help="curriculum directories (with summary.json)")
     parser.add_argument("--composites", action="store_true",
                         help="stage 3's composites where the ball is held")
+    parser.add_argument("--start-values", action="store_true",
+                        help="each stage's start-state Q on the empirical model pooled over the trials")
     args = parser.parse_args(argv)
     for d in args.dirs:
         path = d / "summary.json"
@@ -202,6 +254,17 @@ def main(argv: list[str] | None = None) -> int:
                     a, b = c["cond ◁ track(blue)"], c["track(blue) ◁ cond"]
                     print(f"| {row['trial']} ({row['seed']}) | {a[0]}, {a[1]} | {b[0]}, {b[1]} "
                           f"| {c['kept']} |")
+            print()
+        if args.start_values:
+            trial_dirs = sorted(d.glob("trial-*")) if summary["trials"] > 1 else [d]
+            for number in sorted({r["stage"] for row in summary["rows"] for r in row["stages"] or []}):
+                got = start_values([run for t in trial_dirs for run in t.glob(f"stage-{number}-*")])
+                if got is None:
+                    continue
+                state, rows = got
+                print(f"stage {number}, pooled over {len(trial_dirs)} trial(s): Q({state}, a), tries")
+                for action, (v, n) in sorted(rows.items(), key=lambda kv: -kv[1][0]):
+                    print(f"- {re.sub(r'->[a-z_]+', '', action)}: {v:.3f}, {n}")
             print()
     return 0
 

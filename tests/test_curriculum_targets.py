@@ -123,3 +123,33 @@ def test_composites_counts_held_tries_and_the_kept_one(tmp_path):
     got = ct.composites(tmp_path)
     assert got == {"cond ◁ track(blue)": [1, 0], "track(blue) ◁ cond": [1, 1], "kept": "track(blue) ◁ cond"}
     assert ct.composites(tmp_path / "elsewhere") is None
+
+
+def test_start_values_is_value_iteration_on_the_pooled_episodes(tmp_path):
+    """Two trials' stage-1 episodes, values worked by hand (γ = 0.8).  From XX, t pays 1 and ends in 1 of
+    its 2 tries (the other reaches X- and caps there; nothing was tried at X-, so it is worth 0); s
+    reaches 1X, where t pays 1 and ends.  So Q(1X, t) = 1, Q(XX, t) = (1 + 0.8 · 0) / 2 = 0.5 and
+    Q(XX, s) = 0.8 · 1 = 0.8 (X1, where t's paid try ended, is worth 5 by its capped self-loop, and an
+    absorbing end does not bootstrap from it: 0.5, not 2.5)."""
+    episodes = {
+        "trial-00": [
+            {"rewarded": True, "steps": [{"state": "XX", "action": "t", "next": "X1", "reward": 1.0}]},
+            {"rewarded": False, "steps": [{"state": "XX", "action": "t", "next": "X-", "reward": 0.0}]},
+        ],
+        "trial-01": [
+            {"rewarded": True, "steps": [{"state": "XX", "action": "s", "next": "1X", "reward": 0.0},
+                                         {"state": "1X", "action": "t", "next": "11", "reward": 1.0}]},
+            # X1 valued elsewhere (a capped episode): an absorbing end must not bootstrap from it
+            {"rewarded": False, "steps": [{"state": "X1", "action": "u", "next": "X1", "reward": 1.0}]},
+        ],
+    }
+    dirs = []
+    for trial, eps in episodes.items():
+        run = tmp_path / trial / "stage-1-SaccadeTrack"
+        run.mkdir(parents=True)
+        (run / "episodes.jsonl").write_text("".join(json.dumps(e) + "\n" for e in eps))
+        dirs.append(run)
+    state, q = ct.start_values(dirs)
+    assert state == "XX"
+    assert q["t"] == (pytest.approx(0.5), 2) and q["s"] == (pytest.approx(0.8), 1)
+    assert ct.start_values([tmp_path / "none"]) is None
