@@ -26,8 +26,10 @@ the empirical model pooled over the trials' episodes (:func:`start_values`).
 (p_ReachGrab 1) during training: their tries, the tries the MMI paid, and which the frozen chain keeps after
 ReachGrab -- what decides the chain target (docs/results.md, issue 15, tenth revision).
 
-The CPU figure per curriculum is the sum of its stages' training and evaluation seconds, measured in
-the process that ran it (with ``--jobs 2`` and several trials, two curricula shared the two cores).
+The CPU figure per curriculum is the sum of its stages' training and evaluation CPU seconds
+(metrics.json's ``cpu_seconds``, every process the stage used; with ``--jobs 2`` and several trials, two
+curricula shared the two cores).  summary.json holds only wall seconds, which other load inflates; where
+metrics.json does not record CPU the figure is the wall's and says so.
 Run alone, a curriculum trains in one process and plays its evaluation episodes on both cores, so the
 second time figure estimates that run's wall clock as training + evaluation / 2 (docs/results.md:
 seed 444 alone took 508 s against an estimate of 586 s, seed 497 396 s against its CPU's 739).
@@ -94,8 +96,13 @@ def mean(rows: list[dict[str, Any]], key: str) -> float:
     return float(np.mean(vals)) if vals else float("nan")
 
 
-def targets(summary: dict[str, Any]) -> list[tuple[str, str, bool]]:
-    """(target, figure, met) for one curriculum directory's summary."""
+def targets(summary: dict[str, Any], cpu: dict[int, list[tuple[float, float]]] | None = None
+            ) -> list[tuple[str, str, bool]]:
+    """(target, figure, met) for one curriculum directory's summary.
+
+    ``cpu``: per trial, each stage's (training, evaluation) CPU seconds from its metrics.json
+    (:func:`stage_cpu`).  summary.json holds wall seconds, which other load on the machine inflates, so
+    the budget is read from CPU where it is known and from the wall, said so, where it is not."""
     out: list[tuple[str, str, bool]] = []
     s1 = stage_rows(summary, 1)
     n = len(s1)
@@ -127,19 +134,38 @@ def targets(summary: dict[str, Any]) -> list[tuple[str, str, bool]]:
                         f"{exact} of {len(rows)} ({either})", exact == len(rows)))
     unsafe = sum(int(r.get("safety_violations") or 0) for row in summary["rows"] for r in row["stages"] or [])
     out.append(("0 safety violations", f"{unsafe}", unsafe == 0))
-    cpu = [sum(r["train_seconds"] + r["eval_seconds"] for r in row["stages"]) for row in summary["rows"]
-           if row["stages"]]
-    over = sum(c > 600 for c in cpu)
-    out.append(("one curriculum ≤ 600 s (CPU s of each, in its process)",
-                f"{min(cpu):.0f}–{max(cpu):.0f}, over 600 in {over}", over == 0))
-    alone = [sum(r["train_seconds"] + r["eval_seconds"] / 2 for r in row["stages"]) for row in summary["rows"]
-             if row["stages"]]
+    known = cpu is not None and all(cpu.get(row["trial"]) for row in summary["rows"] if row["stages"])
+    pairs = [cpu[row["trial"]] if known and cpu is not None
+             else [(r["train_seconds"], r["eval_seconds"]) for r in row["stages"]]
+             for row in summary["rows"] if row["stages"]]
+    kind = "CPU" if known else "wall"
+    total = [sum(t + e for t, e in p) for p in pairs]
+    over = sum(c > 600 for c in total)
+    out.append((f"one curriculum ≤ 600 s ({kind} s of each, in its process)",
+                f"{min(total):.0f}–{max(total):.0f}, over 600 in {over}", over == 0))
+    alone = [sum(t + e / 2 for t, e in p) for p in pairs]
     over = sum(c > 600 for c in alone)
-    out.append(("one curriculum ≤ 600 s alone on 2 cores (estimate: training + evaluation / 2)",
-                f"{min(alone):.0f}–{max(alone):.0f}, over 600 in {over}", over == 0))
+    name = f"one curriculum ≤ 600 s alone on 2 cores (estimate from {kind} s: training + evaluation / 2)"
+    out.append((name, f"{min(alone):.0f}–{max(alone):.0f}, over 600 in {over}", over == 0))
     failed = [row["trial"] for row in summary["rows"] if row["error"]]
     if failed:
         out.append(("trials that failed", ", ".join(map(str, failed)), False))
+    return out
+
+
+def stage_cpu(d: Path, summary: dict[str, Any]) -> dict[int, list[tuple[float, float]]]:
+    """Per trial, each stage's (training, evaluation) CPU seconds from its run's metrics.json (the trials
+    whose every stage records them)."""
+    out: dict[int, list[tuple[float, float]]] = {}
+    for row in summary["rows"]:
+        trial = d / f"trial-{row['trial']:02d}" if summary["trials"] > 1 else d
+        pairs = []
+        for path in sorted(trial.glob("stage-*/metrics.json")):
+            c = json.loads(path.read_text()).get("cpu_seconds") or {}
+            if "train" in c and "eval" in c:
+                pairs.append((float(c["train"]), float(c["eval"])))
+        if row["stages"] and len(pairs) == len(row["stages"]):
+            out[row["trial"]] = pairs
     return out
 
 
@@ -232,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"## {d} (seeds {summary['seed']}–{summary['seed'] + summary['trials'] - 1}, "
               f"{summary['wall_seconds']:.0f} s wall)")
         print("| target | figure | met |\n|---|---|---|")
-        for name, figure, met in targets(summary):
+        for name, figure, met in targets(summary, stage_cpu(d, summary)):
             print(f"| {name} | {figure} | {'met' if met else '**missed**'} |")
         print("\n| trial (seed) | stage | greedy | reference | random | program | chain |")
         print("|---|---|---|---|---|---|---|")

@@ -81,18 +81,27 @@ def test_targets_met_and_missed():
 
 def test_the_time_budget_is_read_two_ways():
     """CPU per curriculum (3 stages × (100 + 50) s = 450 s) and alone on two cores (3 × (100 + 25) = 375 s);
-    one trial with a 400 s evaluation per stage takes 1500 CPU s and 900 s alone: both rows fail."""
+    without metrics.json's CPU the summary's wall seconds stand in, labelled so; one trial with a 400 s
+    evaluation per stage takes 1500 s and 900 s alone: both rows fail."""
     cpu = "one curriculum ≤ 600 s (CPU s of each, in its process)"
-    alone = "one curriculum ≤ 600 s alone on 2 cores (estimate: training + evaluation / 2)"
-    got = {name: (fig, met) for name, fig, met in ct.targets(_summary(1.7, ""))}
+    alone = "one curriculum ≤ 600 s alone on 2 cores (estimate from CPU s: training + evaluation / 2)"
+    wall = "one curriculum ≤ 600 s (wall s of each, in its process)"
+    per_trial = {i: [(100.0, 50.0)] * 3 for i in range(2)}
+    got = {name: (fig, met) for name, fig, met in ct.targets(_summary(1.7, ""), per_trial)}
     assert got[cpu] == ("450–450, over 600 in 0", True) and got[alone] == ("375–375, over 600 in 0", True)
+    got = {name: (fig, met) for name, fig, met in ct.targets(_summary(1.7, ""))}  # no CPU known: the wall
+    assert got[wall] == ("450–450, over 600 in 0", True)
+    got = {name: (fig, met) for name, fig, met in ct.targets(_summary(1.7, ""), {0: [(300.0, 300.0)] * 3,
+                                                                               1: [(10.0, 10.0)] * 3})}
+    assert got[cpu] == ("60–1800, over 600 in 1", False)  # CPU, not the summary's wall, decides
     slow = copy.deepcopy(_summary(1.7, ""))
     slow["rows"][0]["stages"] = copy.deepcopy(slow["rows"][0]["stages"])
     for st_ in slow["rows"][0]["stages"]:
         st_["eval_seconds"] = 400.0
     got = {name: (fig, met) for name, fig, met in ct.targets(slow)}
-    assert got[cpu] == ("450–1500, over 600 in 1", False)
-    assert got[alone] == ("375–900, over 600 in 1", False)
+    assert got[wall] == ("450–1500, over 600 in 1", False)
+    assert got["one curriculum ≤ 600 s alone on 2 cores (estimate from wall s: training + evaluation / 2)"] == (
+        "375–900, over 600 in 1", False)
 
 
 def test_main_prints_a_table_and_refuses_a_missing_summary(tmp_path, capsys):
