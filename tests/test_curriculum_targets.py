@@ -100,8 +100,8 @@ def test_the_time_budget_is_read_two_ways():
         st_["eval_seconds"] = 400.0
     got = {name: (fig, met) for name, fig, met in ct.targets(slow)}
     assert got[wall] == ("450–1500, over 600 in 1", False)
-    assert got["one curriculum ≤ 600 s alone on 2 cores (estimate from wall s: training + evaluation / 2)"] == (
-        "375–900, over 600 in 1", False)
+    wall_alone = "one curriculum ≤ 600 s alone on 2 cores (estimate from wall s: training + evaluation / 2)"
+    assert got[wall_alone] == ("375–900, over 600 in 1", False)
 
 
 def test_main_prints_a_table_and_refuses_a_missing_summary(tmp_path, capsys):
