@@ -68,3 +68,19 @@ def test_a_failed_trial_comes_back_with_its_error(toy, monkeypatch, tmp_path):
     res = trials.run_trials([_trial(toy, tmp_path / "u", 0)], tmp_path, trials.LocalExecutor(1))
     assert "simulator crashed" in res.rows[0]["error"] and res.aggregate["eval_rad_per_step"] is None
     assert "failed: RuntimeError" in trials.trials_table(res.rows, res.aggregate)
+
+
+def test_local_pools_fork_unless_ray_runs_in_this_process(monkeypatch):
+    """A fork of a process holding Ray's gRPC threads can die of SIGSEGV: then a fresh forkserver."""
+    import sys
+    import types
+
+    if "fork" not in trials.multiprocessing.get_all_start_methods():
+        pytest.skip("this platform has no fork; the default start method is used")
+    ray = types.ModuleType("ray")
+    monkeypatch.setitem(sys.modules, "ray", ray)
+    for live, method in ((False, "fork"), (True, "forkserver")):
+        ray.is_initialized = lambda live=live: live  # type: ignore[attr-defined]
+        assert trials.pool_context().get_start_method() == method
+    monkeypatch.delitem(sys.modules, "ray")
+    assert trials.pool_context().get_start_method() == "fork"

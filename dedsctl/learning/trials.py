@@ -23,6 +23,7 @@ that have them), written to ``trials.json`` and shown by :func:`trials_table`.
 from __future__ import annotations
 
 import multiprocessing
+import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -241,9 +242,26 @@ class TrialExecutor(Protocol):
     def run(self, trials: Sequence[Trial], on_done: Callable[[TrialOutcome], None]) -> list[TrialOutcome]: ...
 
 
+def pool_context() -> multiprocessing.context.BaseContext | None:
+    """How a local pool starts its workers: fork where the OS has it, unless Ray runs in this process.
+
+    Fork is fast and keeps what the driver set up; but a process in which Ray has started holds
+    gRPC threads and objects, and a forked child that touches them (its garbage collector does)
+    dies of SIGSEGV, which left a set of trials with every row failed.  There the workers come
+    from a fresh forkserver, which holds none of Ray's state (everything a trial needs pickles).
+    ``None`` is the platform's default.
+    """
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    ray = sys.modules.get("ray")  # imported only by whoever uses Ray; never imported here
+    if ray is not None and ray.is_initialized():
+        return multiprocessing.get_context("forkserver")
+    return multiprocessing.get_context("fork")
+
+
 @dataclass
 class LocalExecutor:
-    """A process pool of ``jobs`` workers on this machine (fork where available).
+    """A process pool of ``jobs`` workers on this machine (started by :func:`pool_context`).
 
     ``worker`` runs one trial and reports its outcome (module level, so it pickles); anything with
     the ``index``, ``seed`` and ``out`` of a :class:`Trial` can be run (the curriculum's trials are).
@@ -254,9 +272,8 @@ class LocalExecutor:
 
     def run(self, trials: Sequence[Trial], on_done: Callable[[TrialOutcome], None]) -> list[TrialOutcome]:
         out: dict[int, TrialOutcome] = {}
-        methods = multiprocessing.get_all_start_methods()
-        ctx = multiprocessing.get_context("fork") if "fork" in methods else None
-        with ProcessPoolExecutor(max_workers=max(1, min(self.jobs, len(trials))), mp_context=ctx) as pool:
+        workers = max(1, min(self.jobs, len(trials)))
+        with ProcessPoolExecutor(max_workers=workers, mp_context=pool_context()) as pool:
             futs = {pool.submit(self.worker, t): t for t in trials}
             for fut in as_completed(futs):
                 t = futs[fut]
