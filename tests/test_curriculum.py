@@ -59,6 +59,12 @@ def test_the_shipped_curriculum_lists_the_papers_three_stages():
         (GOOD.replace("robot: dexter", "robot: quadruped"), ":1:", "no programs.yaml"),
         ("- just a list\n", ":1:1", "a curriculum is a mapping"),
         ("robot: dexter\nstages: []\n", ":2:", "stages"),
+        (GOOD + "    learning: {epsilon_drw: least-tried}\n", ":7:16", "unknown key 'epsilon_drw'"),
+        (GOOD + "    learning:\n      epsilon_draw: most-tried\n", ":8:21", "epsilon_draw is one of uniform"),
+        (GOOD + "    learning:\n      gamma: 1.5\n", ":8:14", "gamma must be a number in [0, 1]"),
+        (GOOD + "    learning:\n      untried_goal: 'yes'\n", ":8:21", "valid boolean"),
+        (GOOD + "    learning:\n      episodes: 3\n", ":8:7", "unknown key 'episodes'"),  # the stage's key
+        (GOOD + "    learning: least-tried\n", ":7:15", "stages.0.learning: should be a mapping"),
     ],
 )
 def test_hostile_curricula_are_one_positioned_line(tmp_path, text, where, message):
@@ -193,3 +199,38 @@ def test_trials_go_through_the_local_executor(stand_in, tmp_path, monkeypatch):
     for i in (0, 1):
         assert (out / f"trial-{i:02d}" / "stage-1-SaccadeTrack" / "metrics.json").is_file()
     assert res.aggregate[0]["trials"] == 2
+
+
+
+def test_a_stage_gives_its_own_learning_settings_and_the_command_line_overrides_them(tmp_path, monkeypatch):
+    """curriculum.yaml's ``learning:`` reaches its stage only; an option given on the command line wins."""
+    two = GOOD + f"""\
+    learning:
+      epsilon_draw: least-tried
+      replay: backward
+  - name: ReachGrab
+    spec: {SPECS / 'dexter-stage2.yaml'}
+    episodes: 4
+    programs: [SaccadeTrack]
+"""
+    p = write(tmp_path, two)
+    assert [s.learning for s in cur.load_curriculum(p).stages] == [
+        {"epsilon_draw": "least-tried", "replay": "backward"}, {}]
+    given: list[dict] = []
+    monkeypatch.setattr(cur, "run_stage", lambda cfg, progress: given.append(cfg.learning) or {})
+    monkeypatch.setattr(cur, "table_row", lambda m, st: {})
+    cur.run_curriculum_trial(cur.CurriculumTrial(0, 3, str(tmp_path / "t"), str(p)))
+    assert given == [{"epsilon_draw": "least-tried", "replay": "backward"}, {}]
+    given.clear()
+    cur.run_curriculum_trial(cur.CurriculumTrial(0, 3, str(tmp_path / "t"), str(p), epsilon_draw="uniform"))
+    assert given == [{"epsilon_draw": "uniform", "replay": "backward"}, {"epsilon_draw": "uniform"}]
+
+
+def test_a_stages_learning_settings_reach_its_run_and_the_curriculums_config(stand_in, tmp_path):
+    p = write(tmp_path, GOOD + "    learning: {epsilon_draw: least-tried, cap: 7}\n")
+    out = tmp_path / "cur"
+    cur.run_curriculum(str(p), out, 3, 1, 1, 2, False, figures=False)
+    learned = json.loads((out / "stage-1-SaccadeTrack" / "config.json").read_text())["learning"]
+    assert (learned["epsilon_draw"], learned["cap"], learned["replay"]) == ("least-tried", 7, "experience")
+    stages = json.loads((out / "config.json").read_text())["stages"]
+    assert stages[0]["learning"] == {"epsilon_draw": "least-tried", "cap": 7}

@@ -162,7 +162,8 @@ def validate(model: type[BaseModel], data: Any, located: Located, prefix: tuple[
             if e["type"] == "missing" and isinstance(loc[-1], int):  # a short tuple
                 msg = f"{'.'.join(str(p) for p in loc[:-1])}: too few items (item {loc[-1]} is missing)"
             else:
-                msg = f"missing key {where!r}" if e["type"] == "missing" else f"{where}: {e['msg']}"
+                text = "should be a mapping" if e["type"] == "model_type" else e["msg"]  # not a class name
+                msg = f"missing key {where!r}" if e["type"] == "missing" else f"{where}: {text}"
             value = (*loc, "__value__")
             pos = located.position(value if value in located.positions else loc)
         raise UserError(msg, pos) from None

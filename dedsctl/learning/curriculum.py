@@ -24,17 +24,38 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictFloat, StrictInt, StrictStr
 
 from dedsctl.errors import Position, UserError
 from dedsctl.fileio import atomic_write_bytes
 from dedsctl.learning import rundir, trials
 from dedsctl.learning.stage import StageConfig, run_stage
+
+
+class _StageLearningModel(BaseModel):
+    """A stage's own EpisodicSettings (every field but ``episodes``, the stage's key); ranges and choices
+    are EpisodicSettings' own checks (:func:`stage_learning`)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+    alpha: StrictFloat | StrictInt | None = None
+    gamma: StrictFloat | StrictInt | None = None
+    epsilon: StrictFloat | StrictInt | None = None
+    cap: StrictInt | None = None
+    catalog_scope: StrictStr | None = None
+    pay_programs: StrictBool | None = None
+    replay: StrictStr | None = None
+    posture: StrictStr | None = None
+    untried_first: StrictBool | None = None
+    untried_goal: StrictBool | None = None
+    skip_stayed: StrictBool | None = None
+    epsilon_draw: StrictStr | None = None
+    lcb_c: StrictFloat | StrictInt | None = None
+    presentations: StrictStr | None = None
 
 
 class _StageModel(BaseModel):
@@ -44,6 +65,7 @@ class _StageModel(BaseModel):
     task: Literal["mmi"] = "mmi"
     episodes: StrictInt = Field(25, ge=1, le=10_000)
     programs: list[StrictStr] = Field(default_factory=list, max_length=64)
+    learning: _StageLearningModel = Field(default_factory=_StageLearningModel)
 
 
 class _EvaluationModel(BaseModel):
@@ -66,6 +88,7 @@ class CurriculumStage:
     task: str
     episodes: int
     programs: tuple[str, ...]
+    learning: dict[str, Any] = field(default_factory=dict)  # the file's EpisodicSettings for this stage
 
 
 @dataclass(frozen=True)
@@ -101,9 +124,26 @@ def load_curriculum(path: str | Path) -> Curriculum:
                 raise UserError(f"program '{prog}' is not learned by an earlier stage",
                                 located.position(("stages", i, "programs", j)))
         seen[st.name] = i + 1
-        stages.append(CurriculumStage(i + 1, st.name, str(spec), st.task, st.episodes, tuple(st.programs)))
+        stages.append(CurriculumStage(i + 1, st.name, str(spec), st.task, st.episodes, tuple(st.programs),
+                                      stage_learning(st.learning, located, i)))
     check_stage_programs(stages, model.robot, located)
     return Curriculum(str(path), model.robot, tuple(stages), model.evaluation.episodes)
+
+
+def stage_learning(model: _StageLearningModel, located: Any, i: int) -> dict[str, Any]:
+    """The settings stage ``i`` gives, each checked by EpisodicSettings and refused at its own value."""
+    from dedsctl.learning.episodic import EpisodicSettings
+
+    given = model.model_dump(exclude_none=True)
+    for key, value in given.items():
+        try:
+            EpisodicSettings(**{key: value})
+        except UserError as err:
+            path = ("stages", i, "learning", key)
+            value_path = (*path, "__value__")
+            raise UserError(err.message, located.position(
+                value_path if value_path in located.positions else path)) from None
+    return given
 
 
 def check_stage_programs(stages: Sequence[CurriculumStage], robot: str, located: Any) -> None:
@@ -172,7 +212,7 @@ def run_curriculum_trial(t: CurriculumTrial, progress: Callable[[str], None] = l
             robot=cur.robot, spec=st.spec, out=str(run), task=st.task, episodes=t.episodes or st.episodes,
             seed=t.seed, programs=tuple(sorted(learned.items())),
             eval_episodes=t.eval_episodes or cur.eval_episodes, figures=t.figures, eval_jobs=t.eval_jobs,
-            learning=t.learning(),
+            learning={**st.learning, **t.learning()},  # the command line over the file
         )
         m = run_stage(cfg, lambda s, st=st: progress(f"trial {t.index} stage {st.number} {st.name}: {s}"))
         learned[st.name] = str(run)
