@@ -218,8 +218,9 @@ def start_values(stage_dirs: list[Path], gamma: float = 0.8, sweeps: int = 500
             for line in fh:
                 e = json.loads(line)
                 steps = e["steps"]
+                if start is None and steps:  # every episode starts in the same all-X state
+                    start = steps[0]["state"]
                 for i, st in enumerate(steps):
-                    start = steps[0]["state"] if start is None else start
                     key = (st["state"], st["action"])
                     end = i == len(steps) - 1 and bool(e.get("rewarded") or e.get("success"))
                     tries[key] = tries.get(key, 0) + 1

@@ -277,7 +277,7 @@ def test_a_repeat_bound_is_written_within_the_programs_cap(tmp_path, stage1):
     assert read_program(path).repeat == {"1-": 5}
 
 
-REPEAT_MUST = 'repeat must map policy states to the tries in a row, 1 ≤ n ≤ cap: {"10-": 4}'
+REPEAT_MUST = 'repeat must map policy states to the tries in a row, 1 ≤ n ≤ cap: {"10-": 5}'
 
 
 @pytest.mark.parametrize(

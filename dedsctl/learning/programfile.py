@@ -55,7 +55,7 @@ KEYS = {
 #: keys a program.json may hold: ``posture``, the saccade's empirical model Pr(θ_head | u = u₀) the
 #: program was learned with ({"postures": [[pan, tilt], ...], "weights": [...]}; stage 1 writes it)
 #: ``repeat``, the policy states whose action is taken again when it left the state unchanged, each with
-#: the most tries in a row ({"10-": 4}; a list of states: up to the cap)
+#: the most tries in a row ({"10-": 5}; a list of states: up to the cap)
 OPTIONAL = {"posture", "repeat"}
 MAX_CELLS = 10_000
 
@@ -261,7 +261,7 @@ def read_program(path: str | Path) -> Program:
     repeat = data.get("repeat", {})
     if isinstance(repeat, list) and all(isinstance(r, str) for r in repeat):
         repeat = dict.fromkeys(repeat, cap)  # the first format: up to the cap
-    what = 'repeat must map policy states to the tries in a row, 1 ≤ n ≤ cap: {"10-": 4}'
+    what = 'repeat must map policy states to the tries in a row, 1 ≤ n ≤ cap: {"10-": 5}'
     if not isinstance(repeat, dict):
         raise ck.fail(what, "repeat")
     for r, n in repeat.items():
