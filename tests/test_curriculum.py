@@ -234,3 +234,23 @@ def test_a_stages_learning_settings_reach_its_run_and_the_curriculums_config(sta
     assert (learned["epsilon_draw"], learned["cap"], learned["replay"]) == ("least-tried", 7, "experience")
     stages = json.loads((out / "config.json").read_text())["stages"]
     assert stages[0]["learning"] == {"epsilon_draw": "least-tried", "cap": 7}
+
+
+def test_a_curriculum_with_a_failed_trial_exits_1_and_keeps_the_others(stand_in, tmp_path, monkeypatch):
+    real = cur.run_stage
+
+    def run_stage(cfg, progress):
+        if cfg.seed == 1:
+            raise RuntimeError("the simulator lost its contact solver")
+        return real(cfg, progress)
+
+    monkeypatch.setattr(cur, "run_stage", run_stage)
+    out = tmp_path / "cur"
+    args = ["--out", str(out), "--trials", "2", "--jobs", "1", "--episodes", "2", "--no-figures", "-q"]
+    r = CliRunner().invoke(main, ["curriculum", str(write(tmp_path, GOOD)), *args])
+    assert r.exit_code == 1, r.output
+    assert r.stderr.strip().splitlines()[-1] == (
+        f"dedsctl: 1 of 2 trials failed (their errors: {out / 'summary.json'})")
+    rows = json.loads((out / "summary.json").read_text())["rows"]
+    assert rows[0]["error"] is None and rows[0]["stages"][0]["name"] == "SaccadeTrack"
+    assert rows[1]["error"] == "RuntimeError: the simulator lost its contact solver"

@@ -204,3 +204,23 @@ def test_transfer_from_a_trials_run_pairs_trial_i_with_its_trial_nn(toy, tmp_pat
                                       str(tmp_path / "o"), "--task", "turn-cw", "--model", str(src), "-q",
                                       *extra, *FAST])
         assert r.exit_code == 2 and msg in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.output
+
+
+def test_trials_with_a_failed_one_exit_1_after_writing_every_row(toy, tmp_path, monkeypatch):
+    """A failed trial is a row of trials.json and of the table, and the command's status says so."""
+    def backend(robot, spec_path, supervisor, seed):
+        if seed == 1:
+            raise RuntimeError("the simulator lost its contact solver")
+        return ToyBackend(seed)
+
+    monkeypatch.setattr(cli_learn, "make_backend", backend)
+    out = tmp_path / "set"
+    r = _learn("--robot", "quadruped", "--spec", str(toy["spec"]), "--out", str(out), "--trials", "2",
+               "--jobs", "1", "-q", *FAST)
+    assert r.exit_code == 1, r.output
+    assert r.stderr.strip().splitlines()[-1] == (
+        f"dedsctl: 1 of 2 trials failed (their errors: {out / 'trials.json'})")
+    rows = json.loads((out / "trials.json").read_text())["rows"]
+    assert rows[0]["error"] is None
+    assert rows[1]["error"] == "RuntimeError: the simulator lost its contact solver"
+    assert "failed: RuntimeError" in r.stdout and r.stdout.strip().splitlines()[-1] == str(out)

@@ -74,6 +74,22 @@ def _usage_error(err: click.ClickException) -> NoReturn:
     sys.exit(UserError.exit_code)
 
 
+#: the exit status of a command whose trials ran but some failed (their rows hold the errors)
+TRIALS_FAILED = 1
+
+
+def exit_if_failed(errors: list[str | None], record: object) -> None:
+    """Exit with :data:`TRIALS_FAILED` when any trial failed, after everything was written and printed.
+
+    Why: a script that runs ``--trials`` (or a test) must not read a set with a failed trial as a
+    success; the failures stay rows of ``record``, with the other trials' results beside them.
+    """
+    failed = sum(e is not None for e in errors)
+    if failed:
+        click.echo(f"dedsctl: {failed} of {len(errors)} trials failed (their errors: {record})", err=True)
+        sys.exit(TRIALS_FAILED)
+
+
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="dedsctl")
 def main() -> None:

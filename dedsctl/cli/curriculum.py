@@ -15,7 +15,7 @@ from typing import Any
 
 import click
 
-from dedsctl.cli import main
+from dedsctl.cli import exit_if_failed, main
 from dedsctl.cli.options import (
     epsilon_draw_option,
     frozen_lcb_option,
@@ -91,7 +91,9 @@ def curriculum(**opts: Any) -> None:
     if opts["as_json"]:
         click.echo(json.dumps({"run": str(res.parent), "aggregate": res.aggregate,
                                "wall_seconds": res.wall_seconds}))
-        return
-    click.echo(res.table)
-    click.echo(f"{opts['trials']} trial(s) in {res.wall_seconds:.1f} s with {opts['jobs']} job(s)", err=True)
-    click.echo(str(res.parent))
+    else:
+        click.echo(res.table)
+        click.echo(f"{opts['trials']} trial(s) in {res.wall_seconds:.1f} s with {opts['jobs']} job(s)",
+                   err=True)
+        click.echo(str(res.parent))
+    exit_if_failed([o.error for o in res.outcomes], res.parent / "summary.json")

@@ -23,7 +23,7 @@ from typing import Any
 
 import click
 
-from dedsctl.cli import main
+from dedsctl.cli import exit_if_failed, main
 from dedsctl.cli.options import (
     backend_option,
     epsilon_draw_option,
@@ -242,10 +242,11 @@ def learn(**opts: Any) -> None:
         click.echo(
             json.dumps({"run": str(parent), "aggregate": res.aggregate, "wall_seconds": res.wall_seconds})
         )
-        return None
-    click.echo(trials.trials_table(res.rows, res.aggregate))
-    click.echo(f"{len(queued)} trials in {res.wall_seconds:.1f} s with {opts['jobs']} jobs", err=True)
-    click.echo(str(parent))
+    else:
+        click.echo(trials.trials_table(res.rows, res.aggregate))
+        click.echo(f"{len(queued)} trials in {res.wall_seconds:.1f} s with {opts['jobs']} jobs", err=True)
+        click.echo(str(parent))
+    exit_if_failed([r.get("error") for r in res.rows], parent / "trials.json")
     return None
 
 
