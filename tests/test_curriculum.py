@@ -41,6 +41,9 @@ def test_the_shipped_curriculum_lists_the_papers_three_stages():
     assert [s.name for s in c.stages] == ["SaccadeTrack", "ReachGrab", "VisualInspect"]
     assert [s.programs for s in c.stages] == [(), ("SaccadeTrack",), ("ReachGrab",)]
     assert all(s.task == "mmi" and s.episodes == 25 for s in c.stages) and c.eval_episodes == 50
+    # the paper's ε = 0.2 everywhere; stages 2 and 3 draw an ε step among the least-tried actions
+    least = {"epsilon_draw": "least-tried"}
+    assert [s.learning for s in c.stages] == [{}, least, least]
 
 
 @pytest.mark.parametrize(
