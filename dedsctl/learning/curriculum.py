@@ -10,6 +10,7 @@
         task: mmi
         episodes: 25
         programs: []                  # learned programs of earlier stages used as actions
+        learning: {}                  # this stage's EpisodicSettings (stage_learning); the CLI's win
       - ...
 
 A run writes ``DIR/stage-K-NAME`` per stage (one trial) or ``DIR/trial-NN/stage-K-NAME``
@@ -190,7 +191,8 @@ class CurriculumTrial:
     epsilon_draw: str | None = None  # --epsilon-draw: every stage's (EpisodicSettings) [its default]
 
     def learning(self) -> dict[str, Any]:
-        """The EpisodicSettings fields the command line set (the others keep their defaults)."""
+        """The EpisodicSettings fields the command line set: they win over each stage's ``learning``
+        (the fields neither sets keep their defaults)."""
         given = {"replay": self.replay, "untried_first": self.untried_first,
                  "untried_goal": self.untried_goal, "lcb_c": self.lcb_c,
                  "presentations": self.presentations, "skip_stayed": self.skip_stayed,
