@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Issue 15's targets, read off finished Dexter curricula (``dedsctl curriculum … --trials K``).
 
-    python benchmarks/curriculum_targets.py DIR [DIR ...]      # one column per curriculum directory
+    python benchmarks/curriculum_targets.py DIR [DIR ...]      # a table per curriculum directory
+    python benchmarks/curriculum_targets.py --pool L640 … L649  # single curricula read as one set
 
 Reads each DIR's ``summary.json`` (written by :func:`dedsctl.learning.curriculum.run_curriculum`) and
 prints, per curriculum, every target of "What to reach" with its figure and whether it is met, then one
@@ -96,13 +97,15 @@ def mean(rows: list[dict[str, Any]], key: str) -> float:
     return float(np.mean(vals)) if vals else float("nan")
 
 
-def targets(summary: dict[str, Any], cpu: dict[int, list[tuple[float, float]]] | None = None
-            ) -> list[tuple[str, str, bool]]:
+def targets(summary: dict[str, Any], cpu: dict[int, list[tuple[float, float]]] | None = None,
+            walls: list[float] | None = None) -> list[tuple[str, str, bool]]:
     """(target, figure, met) for one curriculum directory's summary.
 
     ``cpu``: per trial, each stage's (training, evaluation) CPU seconds from its metrics.json
     (:func:`stage_cpu`).  summary.json holds wall seconds, which other load on the machine inflates, so
-    the budget is read from CPU where it is known and from the wall, said so, where it is not."""
+    the budget is read from CPU where it is known and from the wall, said so, where it is not.
+    ``walls``: the wall seconds of single-trial curricula (``--pool`` of runs made one at a time): the
+    budget itself, measured, where each ran alone on the machine."""
     out: list[tuple[str, str, bool]] = []
     s1 = stage_rows(summary, 1)
     n = len(s1)
@@ -147,18 +150,53 @@ def targets(summary: dict[str, Any], cpu: dict[int, list[tuple[float, float]]] |
     over = sum(c > 600 for c in alone)
     name = f"one curriculum ≤ 600 s alone on 2 cores (estimate from {kind} s: training + evaluation / 2)"
     out.append((name, f"{min(alone):.0f}–{max(alone):.0f}, over 600 in {over}", over == 0))
+    if walls:
+        over = sum(w > 600 for w in walls)
+        out.append(("one curriculum ≤ 600 s, measured: the wall of each single-trial run",
+                    f"{min(walls):.0f}–{max(walls):.0f}, over 600 in {over}", over == 0))
     failed = [row["trial"] for row in summary["rows"] if row["error"]]
     if failed:
         out.append(("trials that failed", ", ".join(map(str, failed)), False))
     return out
 
 
+def trial_dirs(d: Path, summary: dict[str, Any]) -> list[Path]:
+    """The run directory of each of a summary's rows, in order: ``d`` itself for a single trial."""
+    return [d / f"trial-{row['trial']:02d}" if summary["trials"] > 1 else d for row in summary["rows"]]
+
+
+def pool(loaded: list[tuple[Path, dict[str, Any]]]
+         ) -> tuple[dict[str, Any], dict[int, list[tuple[float, float]]], list[Path], list[float] | None]:
+    """Several curriculum directories read as one set of trials (``--pool``).
+
+    The rows are renumbered 0, 1, … in the order given, so the targets, CPU, composites and start values
+    are those of the whole set; each keeps its seed.  Ten single-trial curricula run one after another are
+    the budget's own measurement (one curriculum alone on the machine), which ``--trials 10 --jobs 2``
+    cannot give: there two curricula share the cores.  Returns the pooled summary, its CPU per trial,
+    each row's run directory, and the single-trial runs' walls (None unless every directory is one)."""
+    rows: list[dict[str, Any]] = []
+    cpu: dict[int, list[tuple[float, float]]] = {}
+    dirs: list[Path] = []
+    for d, summary in loaded:
+        own = stage_cpu(d, summary)
+        for row, run in zip(summary["rows"], trial_dirs(d, summary), strict=True):
+            if row["trial"] in own:
+                cpu[len(rows)] = own[row["trial"]]
+            rows.append({**row, "trial": len(rows)})
+            dirs.append(run)
+    single = all(summary["trials"] == 1 for _, summary in loaded)
+    walls = [float(summary["wall_seconds"]) for _, summary in loaded] if single else None
+    seeds = [row["seed"] for row in rows]
+    merged = {"seed": min(seeds), "trials": len(rows), "seeds": seeds,
+              "wall_seconds": sum(float(s["wall_seconds"]) for _, s in loaded), "rows": rows}
+    return merged, cpu, dirs, walls
+
+
 def stage_cpu(d: Path, summary: dict[str, Any]) -> dict[int, list[tuple[float, float]]]:
     """Per trial, each stage's (training, evaluation) CPU seconds from its run's metrics.json (the trials
     whose every stage records them)."""
     out: dict[int, list[tuple[float, float]]] = {}
-    for row in summary["rows"]:
-        trial = d / f"trial-{row['trial']:02d}" if summary["trials"] > 1 else d
+    for row, trial in zip(summary["rows"], trial_dirs(d, summary), strict=True):
         pairs = []
         for path in sorted(trial.glob("stage-*/metrics.json")):
             c = json.loads(path.read_text()).get("cpu_seconds") or {}
@@ -241,6 +279,47 @@ def start_values(stage_dirs: list[Path], gamma: float = 0.8, sweeps: int = 500
     return start, {a: (q[(s_, a)], n) for (s_, a), n in sorted(tries.items()) if s_ == start}
 
 
+def report(name: str, summary: dict[str, Any], cpu: dict[int, list[tuple[float, float]]], dirs: list[Path],
+           walls: list[float] | None, args: argparse.Namespace) -> None:
+    """Print one set of trials: the targets, a line per trial and stage, and what the flags ask for."""
+    seeds = summary.get("seeds") or list(range(summary["seed"], summary["seed"] + summary["trials"]))
+    shown = (f"{seeds[0]}–{seeds[-1]}" if seeds == list(range(seeds[0], seeds[0] + len(seeds)))
+             else ", ".join(map(str, seeds)))
+    print(f"## {name} (seeds {shown}, {summary['wall_seconds']:.0f} s wall)")
+    print("| target | figure | met |\n|---|---|---|")
+    for target, figure, met in targets(summary, cpu, walls):
+        print(f"| {target} | {figure} | {'met' if met else '**missed**'} |")
+    print("\n| trial (seed) | stage | greedy | reference | random | program | chain |")
+    print("|---|---|---|---|---|---|---|")
+    for row in summary["rows"]:
+        for r in row["stages"] or []:
+            cells = [f"{r[k + '_success']:.2f} ({r[k + '_actions']:.2f})"
+                     if r.get(k + "_success") is not None else "-"
+                     for k in ("greedy", "reference", "random", "program")]
+            print(f"| {row['trial']} ({row['seed']}) | {r['stage']} {r['name']} | " + " | ".join(cells)
+                  + f" | {r['policy_chain']} |")
+    print()
+    if args.composites:
+        print("| trial (seed) | cond ◁ track(blue): tries, paid | track(blue) ◁ cond: tries, paid | kept |")
+        print("|---|---|---|---|")
+        for row, run in zip(summary["rows"], dirs, strict=True):
+            c = composites(run)
+            if c is not None:
+                a, b = c["cond ◁ track(blue)"], c["track(blue) ◁ cond"]
+                print(f"| {row['trial']} ({row['seed']}) | {a[0]}, {a[1]} | {b[0]}, {b[1]} | {c['kept']} |")
+        print()
+    if args.start_values:
+        for number in sorted({r["stage"] for row in summary["rows"] for r in row["stages"] or []}):
+            got = start_values([run for t in dirs for run in t.glob(f"stage-{number}-*")])
+            if got is None:
+                continue
+            state, rows = got
+            print(f"stage {number}, pooled over {len(dirs)} trial(s): Q({state}, a), tries")
+            for action, (v, n) in sorted(rows.items(), key=lambda kv: -kv[1][0]):
+                print(f"- {re.sub(r'->[a-z_]+', '', action)}: {v:.3f}, {n}")
+        print()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dirs", nargs="+", type=Path, help="curriculum directories (with summary.json)")
@@ -248,51 +327,23 @@ def main(argv: list[str] | None = None) -> int:
                         help="stage 3's composites where the ball is held")
     parser.add_argument("--start-values", action="store_true",
                         help="each stage's start-state Q on the empirical model pooled over the trials")
+    parser.add_argument("--pool", action="store_true",
+                        help="read the directories as one set of trials (e.g. single curricula run alone)")
     args = parser.parse_args(argv)
+    loaded: list[tuple[Path, dict[str, Any]]] = []
     for d in args.dirs:
         path = d / "summary.json"
         try:
-            summary = json.loads(path.read_text())
+            loaded.append((d, json.loads(path.read_text())))
         except (OSError, json.JSONDecodeError) as exc:
             print(f"{path}: cannot read it: {exc}", file=sys.stderr)
             return 2
-        print(f"## {d} (seeds {summary['seed']}–{summary['seed'] + summary['trials'] - 1}, "
-              f"{summary['wall_seconds']:.0f} s wall)")
-        print("| target | figure | met |\n|---|---|---|")
-        for name, figure, met in targets(summary, stage_cpu(d, summary)):
-            print(f"| {name} | {figure} | {'met' if met else '**missed**'} |")
-        print("\n| trial (seed) | stage | greedy | reference | random | program | chain |")
-        print("|---|---|---|---|---|---|---|")
-        for row in summary["rows"]:
-            for r in row["stages"] or []:
-                cells = [f"{r[k + '_success']:.2f} ({r[k + '_actions']:.2f})"
-                         if r.get(k + "_success") is not None else "-"
-                         for k in ("greedy", "reference", "random", "program")]
-                print(f"| {row['trial']} ({row['seed']}) | {r['stage']} {r['name']} | " + " | ".join(cells)
-                      + f" | {r['policy_chain']} |")
-        print()
-        if args.composites:
-            print("| trial (seed) | cond ◁ track(blue): tries, paid | track(blue) ◁ cond: tries, paid "
-                  "| kept |")
-            print("|---|---|---|---|")
-            for row in summary["rows"]:
-                c = composites(d / f"trial-{row['trial']:02d}") if summary["trials"] > 1 else composites(d)
-                if c is not None:
-                    a, b = c["cond ◁ track(blue)"], c["track(blue) ◁ cond"]
-                    print(f"| {row['trial']} ({row['seed']}) | {a[0]}, {a[1]} | {b[0]}, {b[1]} "
-                          f"| {c['kept']} |")
-            print()
-        if args.start_values:
-            trial_dirs = sorted(d.glob("trial-*")) if summary["trials"] > 1 else [d]
-            for number in sorted({r["stage"] for row in summary["rows"] for r in row["stages"] or []}):
-                got = start_values([run for t in trial_dirs for run in t.glob(f"stage-{number}-*")])
-                if got is None:
-                    continue
-                state, rows = got
-                print(f"stage {number}, pooled over {len(trial_dirs)} trial(s): Q({state}, a), tries")
-                for action, (v, n) in sorted(rows.items(), key=lambda kv: -kv[1][0]):
-                    print(f"- {re.sub(r'->[a-z_]+', '', action)}: {v:.3f}, {n}")
-            print()
+    if args.pool:
+        summary, cpu, dirs, walls = pool(loaded)
+        report(f"{len(loaded)} directories pooled", summary, cpu, dirs, walls, args)
+        return 0
+    for d, summary in loaded:
+        report(str(d), summary, stage_cpu(d, summary), trial_dirs(d, summary), None, args)
     return 0
 
 

@@ -162,3 +162,49 @@ def test_start_values_is_value_iteration_on_the_pooled_episodes(tmp_path):
     assert state == "XX"
     assert q["t"] == (pytest.approx(0.5), 2) and q["s"] == (pytest.approx(0.8), 1)
     assert ct.start_values([tmp_path / "none"]) is None
+
+
+def _single(seed: int, wall: float, stage1_actions: float) -> dict:
+    """A one-trial curriculum's summary (``dedsctl curriculum … --seed S``)."""
+    one = _summary(stage1_actions, "XXX:ReachGrab → 1XX:cond(saturated)◁track(blue)")
+    return {**one, "seed": seed, "trials": 1, "wall_seconds": wall,
+            "rows": [{**one["rows"][0], "trial": 0, "seed": seed}]}
+
+
+def test_pool_reads_single_curricula_as_one_set_with_their_measured_walls(tmp_path, capsys):
+    """Three single curricula: rows renumbered in order with their seeds; each run's metrics.json CPU kept
+    with its row; the walls are the budget measured (one of 650 s: missed); stage 1's ratio is the set's
+    mean, (1.5 + 1.5 + 3.0) / 3 = 2.0 > 1.25 × 1.5, though two of the three runs alone meet it."""
+    loaded = []
+    for seed, wall, acts in ((640, 400.0, 1.5), (641, 650.0, 1.5), (642, 300.0, 3.0)):
+        d = tmp_path / f"L{seed}"
+        for n, name in ((1, "SaccadeTrack"), (2, "ReachGrab"), (3, "VisualInspect")):
+            run = d / f"stage-{n}-{name}"
+            run.mkdir(parents=True)
+            cpu_s = {"train": seed - 600.0, "eval": 2.0}
+            (run / "metrics.json").write_text(json.dumps({"cpu_seconds": cpu_s}))
+        summary = _single(seed, wall, acts)
+        (d / "summary.json").write_text(json.dumps(summary))
+        loaded.append((d, summary))
+    merged, cpu, dirs, walls = ct.pool(loaded)
+    assert [(r["trial"], r["seed"]) for r in merged["rows"]] == [(0, 640), (1, 641), (2, 642)]
+    assert dirs == [tmp_path / "L640", tmp_path / "L641", tmp_path / "L642"]
+    assert cpu == {0: [(40.0, 2.0)] * 3, 1: [(41.0, 2.0)] * 3, 2: [(42.0, 2.0)] * 3}
+    assert walls == [400.0, 650.0, 300.0]
+    got = {name: (fig, met) for name, fig, met in ct.targets(merged, cpu, walls)}
+    assert got["one curriculum ≤ 600 s, measured: the wall of each single-trial run"] == (
+        "300–650, over 600 in 1", False)
+    assert got["one curriculum ≤ 600 s (CPU s of each, in its process)"] == ("126–132, over 600 in 0", True)
+    assert got["stage 1 mean actions ≤ 1.25 × the reference's"] == ("1.33 × (2.00 / 1.50)", False)
+    # a multi-trial directory in the pool: its rows join, but no wall stands for one curriculum alone
+    many = tmp_path / "C"
+    many.mkdir()
+    (many / "summary.json").write_text(json.dumps(_summary(1.7, "")))
+    merged, _, dirs, walls = ct.pool([*loaded, (many, _summary(1.7, ""))])
+    assert walls is None and len(merged["rows"]) == 5 and dirs[3:] == [many / "trial-00", many / "trial-01"]
+    assert ct.main(["--pool", *(str(d) for d, _ in loaded)]) == 0
+    out = capsys.readouterr().out
+    assert "## 3 directories pooled (seeds 640–642, 1350 s wall)" in out
+    assert "| one curriculum ≤ 600 s, measured: the wall of each single-trial run | 300–650, over 600 in 1 " \
+           "| **missed** |" in out
+    assert "| 2 (642) | 1 SaccadeTrack |" in out
