@@ -25,7 +25,8 @@ the empirical model pooled over the trials' episodes (:func:`start_values`).
 
 ``--composites`` adds, per trial, stage 3's two composites of cond and track(blue) where the ball is held
 (p_ReachGrab 1) during training: their tries, the tries the MMI paid, and which the frozen chain keeps after
-ReachGrab -- what decides the chain target (docs/results.md, issue 15, tenth revision).
+ReachGrab -- what decides the chain target (docs/results.md, issue 15, tenth revision); then the same at the
+chain's state after ReachGrab, with the composite paid first there (fifteenth revision).
 
 The CPU figure per curriculum is the sum of its stages' training and evaluation CPU seconds
 (metrics.json's ``cpu_seconds``, every process the stage used; with ``--jobs 2`` and several trials, two
@@ -212,24 +213,43 @@ TRACK_COND = "track(blue)->head ◁ cond(saturated)->left_arm"
 
 
 def composites(trial_dir: Path) -> dict[str, Any] | None:
-    """Stage 3 of one trial: per composite, tries and paid tries from held states; the one kept."""
+    """Stage 3 of one trial: per composite, tries and paid tries from held states; the one kept.
+
+    Also at the chain's own state after ReachGrab (``at``: the state, each composite's tries and paid
+    tries there, and ``paid_first``, the composite the MMI paid first there): the kept composite is, as a
+    rule, the one paid first at that state -- a greedy tie at Q = 0 broken uniformly, then exploited --
+    which is why the exact Fig. 9 chain comes out in about half the curricula (docs/results.md, issue 15,
+    fifteenth revision)."""
     run = next(iter(sorted(trial_dir.glob("stage-3-*"))), None)
     if run is None or not (run / "episodes.jsonl").exists():
         return None
+    chain = json.loads((run / "metrics.json").read_text())["policy_chain"]
+    actions = [c["action"] for c in chain]
+    at = actions.index("ReachGrab") + 1 if "ReachGrab" in actions else len(chain)
+    state = chain[at]["state"] if at < len(chain) else None
     counts = {COND_TRACK: [0, 0], TRACK_COND: [0, 0]}
+    there = {COND_TRACK: [0, 0], TRACK_COND: [0, 0]}
+    first = None
     held = _index("VisualInspect", "p_ReachGrab")
     with (run / "episodes.jsonl").open() as fh:
         for line in fh:
             for st in json.loads(line)["steps"]:
-                if st["state"][held] == "1" and st["action"] in counts:
+                if st["action"] not in counts:
+                    continue
+                paid = st["reward"] > 0
+                if st["state"][held] == "1":
                     counts[st["action"]][0] += 1
-                    counts[st["action"]][1] += st["reward"] > 0
-    chain = json.loads((run / "metrics.json").read_text())["policy_chain"]
-    actions = [c["action"] for c in chain]
-    after = actions[actions.index("ReachGrab") + 1:] if "ReachGrab" in actions else []
-    kept = next((a for a in after if a in counts), None)
+                    counts[st["action"]][1] += paid
+                if st["state"] == state:
+                    there[st["action"]][0] += 1
+                    there[st["action"]][1] += paid
+                    if paid and first is None:
+                        first = st["action"]
+    kept = next((a for a in actions[at:] if a in counts), None)
     names = {COND_TRACK: "cond ◁ track(blue)", TRACK_COND: "track(blue) ◁ cond"}
-    return {**{names[k]: v for k, v in counts.items()}, "kept": names.get(kept or "", "neither")}
+    return {**{names[k]: v for k, v in counts.items()}, "kept": names.get(kept or "", "neither"),
+            "at": {"state": state, **{names[k]: v for k, v in there.items()},
+                   "paid_first": names.get(first or "", "neither")}}
 
 
 def start_values(stage_dirs: list[Path], gamma: float = 0.8, sweeps: int = 500
@@ -300,13 +320,17 @@ def report(name: str, summary: dict[str, Any], cpu: dict[int, list[tuple[float, 
                   + f" | {r['policy_chain']} |")
     print()
     if args.composites:
-        print("| trial (seed) | cond ◁ track(blue): tries, paid | track(blue) ◁ cond: tries, paid | kept |")
-        print("|---|---|---|---|")
+        print("| trial (seed) | cond ◁ track(blue): tries, paid | track(blue) ◁ cond: tries, paid | kept "
+              "| after ReachGrab: state | its cond ◁ track(blue) | its track(blue) ◁ cond "
+              "| paid first there |")
+        print("|---|---|---|---|---|---|---|---|")
         for row, run in zip(summary["rows"], dirs, strict=True):
             c = composites(run)
             if c is not None:
-                a, b = c["cond ◁ track(blue)"], c["track(blue) ◁ cond"]
-                print(f"| {row['trial']} ({row['seed']}) | {a[0]}, {a[1]} | {b[0]}, {b[1]} | {c['kept']} |")
+                a, b, at = c["cond ◁ track(blue)"], c["track(blue) ◁ cond"], c["at"]
+                x, y = at["cond ◁ track(blue)"], at["track(blue) ◁ cond"]
+                print(f"| {row['trial']} ({row['seed']}) | {a[0]}, {a[1]} | {b[0]}, {b[1]} | {c['kept']} "
+                      f"| {at['state'] or '-'} | {x[0]}, {x[1]} | {y[0]}, {y[1]} | {at['paid_first']} |")
         print()
     if args.start_values:
         for number in sorted({r["stage"] for row in summary["rows"] for r in row["stages"] or []}):

@@ -125,12 +125,24 @@ def test_composites_counts_held_tries_and_the_kept_one(tmp_path):
         {"state": "X--", "action": "ReachGrab", "next": "1X-", "reward": 0.0},
         {"state": "1X-", "action": tc_, "next": "111", "reward": 3.0},
     ]
-    episodes = [{"steps": steps}, {"steps": [{"state": "1XX", "action": ct_, "next": "10X", "reward": 0.0}]}]
+    episodes = [
+        {"steps": steps},
+        {"steps": [{"state": "1XX", "action": ct_, "next": "10X", "reward": 0.0}]},
+        # at the chain's state 1XX: cond ◁ track(blue) unpaid, then track(blue) ◁ cond paid first, then both
+        {"steps": [{"state": "1XX", "action": tc_, "next": "111", "reward": 2.0}]},
+        {"steps": [{"state": "1XX", "action": ct_, "next": "101", "reward": 2.0}]},
+    ]
     (run / "episodes.jsonl").write_text("".join(json.dumps(e) + "\n" for e in episodes))
     chain = [{"state": "XXX", "action": "ReachGrab"}, {"state": "1XX", "action": tc_}]
     (run / "metrics.json").write_text(json.dumps({"policy_chain": chain}))
     got = ct.composites(tmp_path)
-    assert got == {"cond ◁ track(blue)": [1, 0], "track(blue) ◁ cond": [1, 1], "kept": "track(blue) ◁ cond"}
+    assert got == {"cond ◁ track(blue)": [2, 1], "track(blue) ◁ cond": [2, 2], "kept": "track(blue) ◁ cond",
+                   "at": {"state": "1XX", "cond ◁ track(blue)": [2, 1], "track(blue) ◁ cond": [1, 1],
+                          "paid_first": "track(blue) ◁ cond"}}
+    # a chain without ReachGrab: nothing kept after it, no state of its own
+    (run / "metrics.json").write_text(json.dumps({"policy_chain": [{"state": "XXX", "action": tc_}]}))
+    got = ct.composites(tmp_path)
+    assert got["kept"] == "neither" and got["at"]["state"] is None and got["at"]["paid_first"] == "neither"
     assert ct.composites(tmp_path / "elsewhere") is None
 
 
