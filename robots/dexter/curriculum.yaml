@@ -1,7 +1,7 @@
 # The curriculum of Hart, Sen & Grupen (§VI): three stages, each learning one program by the MMI and
 # handing it on as one action of the next (docs/dexter.md, "Curriculum").  Stages 2 and 3 draw their
-# ε steps among the actions tried least (measured on three unseen seed sets: docs/results.md, fourteenth
-# revision); stage 1 keeps the paper's uniform draw.
+# ε steps among the actions tried least (measured on four unseen seed sets, stage 2 lower on one of them:
+# docs/results.md, fourteenth and fifteenth revisions); stage 1 keeps the paper's uniform draw.
 #   dedsctl curriculum robots/dexter/curriculum.yaml --out runs/curriculum [--trials 10 --jobs 2]
 robot: dexter
 evaluation:
