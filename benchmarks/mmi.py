@@ -38,7 +38,9 @@ def evaluate(session: DexterSession, stage, result, n: int, cap: int) -> None:
     from dedsctl.learning.programfile import read_program
 
     with tempfile.TemporaryDirectory() as tmp:
-        prog = read_program(write_program(Path(tmp) / "program.json", stage, result))
+        prog = read_program(write_program(Path(tmp) / "program.json", stage, result,
+                                          repeat=result.persistence.repeat,
+                                          alternatives=result.persistence.alternatives))
     wins, actions, k = 0, [], 0
     while len(actions) < n:
         seed, k = 10_000 + k, k + 1
@@ -127,7 +129,9 @@ def main() -> None:
         row = ", ".join(f"{b}: {v:.3f}" for b, v in result.q[s].items())
         print(f"  {s} -> {a}    [{row}]")
     if args.out:
-        print(f"wrote {write_program(args.out, stage, result)}")
+        held = result.persistence
+        path = write_program(args.out, stage, result, repeat=held.repeat, alternatives=held.alternatives)
+        print(f"wrote {path}")
     print(
         json.dumps(
             {"stage": stage.number, "wall": round(wall, 1), "greedy": result.greedy}, ensure_ascii=False

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from dedsctl.backends.programs import Persistence
+
 DIRECTION = (0.8, -0.1)
 TRACK = "track(motion)->head"
 SACCADE = "saccade(head)->head"
@@ -126,7 +128,7 @@ def fake_train(session: Any, stage: Any, settings: Any, seed: int, on_episode: A
             on_episode(rec)
     finals = [("1" if r.success else "-") for r in records]
     return SimpleNamespace(q={}, greedy=policy, episodes=records, program_outcomes={},
-                           goal_outcomes={v: finals.count(v) for v in "-01"})
+                           goal_outcomes={v: finals.count(v) for v in "-01"}, persistence=Persistence())
 
 
 def install_stand_in(monkeypatch: Any) -> Any:
@@ -137,6 +139,6 @@ def install_stand_in(monkeypatch: Any) -> Any:
 
     monkeypatch.setattr(stage, "open_session", lambda *a: FakeSession())
     monkeypatch.setattr(stage, "train", fake_train)
-    monkeypatch.setattr(stage, "write_program", lambda path, stage, result, posture=None, repeat=None:
+    monkeypatch.setattr(stage, "write_program", lambda path, stage, result, posture=None, held=None:
                         path.write_text(json.dumps({"policy": result.greedy})))
     return stage

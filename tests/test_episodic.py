@@ -22,8 +22,10 @@ from dedsctl.learning.episodic import (
     episode_seed,
     frozen_policy,
     greedy_policy,
+    persistence,
     presentation_strata,
     q_update,
+    ranked_policy,
     repeatable,
     spec_feedback,
     stuck_actions,
@@ -45,6 +47,7 @@ predicates:
 concurrency: 1
 """
 A, B = "a(r)->r", "b(r)->r"
+C = "a(r)->r ◁ b(r)->r"  # a third action name (the composites of the toy spec are not needed here)
 
 
 def toy_stage(supervisor=None) -> LearningStage:
@@ -399,6 +402,54 @@ def test_the_lower_bound_costs_at_most_c_span_of_value_and_never_takes_a_dominat
     # brute force, written apart: the largest v − c·span/√n, then v, then n, then the first in row order
     scores = [(v - c * span / n**0.5, v, n, -i, a) for i, (a, (v, n)) in enumerate(valued.items())]
     assert got == max(scores)[-1]
+
+
+@given(_rows, st.floats(0, 2), st.floats(0.5, 3), st.sets(st.sampled_from("abcde")))
+@settings(max_examples=200, deadline=None)
+def test_a_ranking_orders_the_valued_actions_and_starts_with_the_greedy_one(row, c, span, stuck):
+    """Brute force, written apart: the candidates are the valued actions not stuck (all valued ones where
+    every one is), in decreasing (bound, Q, tries), equal keys in row order; its head is greedy_policy's."""
+    q = {"s": {a: v for a, (v, _) in row.items()}}
+    tries = {("s", a): n for a, (_, n) in row.items()}
+    got = ranked_policy(q, {"s": stuck}, tries, c, span).get("s")
+    assert greedy_policy(q, {"s": stuck}, tries, c, span).get("s") == (got[0] if got else None)
+    valued = [(a, v, n) for a, (v, n) in row.items() if v > 0]
+    kept = [x for x in valued if x[0] not in stuck] or valued
+    keyed = sorted(((v - c * span / n**0.5, v, n, -i, a) for i, (a, v, n) in enumerate(kept)), reverse=True)
+    assert (got or []) == [k[-1] for k in keyed]
+
+
+def test_persistence_gives_every_ranked_action_its_tries_in_a_row():
+    """The first action's tries are repeatable()'s; each alternative's follow the same Laplace rule, and a
+    stuck one (it left in at most 1/cap of its tries) gets one try; a one-action ranking has none."""
+    def step(s, a, y):
+        return {"state": s, "action": a, "next": y}
+
+    steps = [step("X0-", A, "X0-")] * 3 + [step("X0-", A, "X1-")]  # A: left 1 of 4 -> ⌈6/2⌉ = 3
+    steps += [step("X0-", B, "X1-")]  # B: 1 of 1 -> ⌈3/2⌉ = 2
+    steps += [step("X0-", C, "X0-")] * 30  # C: stuck -> 1
+    held = persistence({"X0-": [A, B, C], "10-": [B]}, [NS(steps=steps)], cap=20)
+    assert held.repeat == {"X0-": 3, "10-": 2}
+    assert held.alternatives == {"X0-": ((B, 2), (C, 1))}
+
+
+def test_a_ranked_choice_moves_down_its_ranking_and_starts_again_in_a_new_state():
+    from dedsctl.backends.programs import Persistence, RankedChoice
+
+    ch = RankedChoice({"s": A, "t": B}.get, Persistence({"s": 2}, {"s": ((B, 1), (C, 2))}))
+    taken = []
+    for _ in range(6):
+        taken.append(ch.choose("s"))
+        ch.stayed()
+    assert taken == [A, A, B, C, C, None]
+    assert ch.choose("t") == B  # a changed state: its own action
+    assert ch.choose("s") == A  # and back: the top again
+    ch.stayed()
+    ch.stayed()
+    assert ch.choose("s") == B
+    ch.restart()
+    assert ch.choose("s") == A
+    assert RankedChoice({}.get, Persistence()).choose("s") is None
 
 
 def test_frozen_policy_reads_tries_stuck_actions_and_the_span_off_the_episodes():

@@ -313,3 +313,70 @@ def test_a_learned_saccade_track_carries_its_posture_model(tmp_path, stage1):
     assert json.loads(path.read_text())["posture"]["weights"] == [0.75, 0.25]
     assert read_program(write_program(tmp_path / "p2.json", stage1, result({"XX": TRACK}))).posture is None
     assert all(p.posture is None for p in load_programs(PROGRAMS).values())
+
+
+class Switching(Scripted):
+    """At 1- the saccade never leaves the state; track does (the cue is there, the saccade cannot find it)."""
+
+    def __init__(self, prog):
+        super().__init__(prog)
+        self.tracked = False
+        self.taken: list[str] = []
+
+    def observe(self, preds):
+        return {"p_saccade": "1", "p_track": "1" if self.tracked else "-"}
+
+    def execute(self, action):
+        self.taken.append(action)
+        self.tracked = self.tracked or action == TRACK
+        return super().execute(action)
+
+
+def test_a_learned_program_takes_its_alternatives_where_its_action_stayed(tmp_path, stage1):
+    """``alternatives`` round-trip; at 1- the program takes its saccade its two tries in a row, then the
+    next ranked action, track, which reaches the goal; without alternatives it stops after the saccades."""
+    path = write_program(tmp_path / "program.json", stage1, result({"1-": SACCADE, "XX": TRACK}),
+                         repeat={"1-": 2},
+                         alternatives={"1-": [(TRACK, 3)], "XX": [(TRACK, 1)], "11": [(TRACK, 1)]})
+    data = json.loads(path.read_text())
+    assert data["alternatives"] == {"1-": [[TRACK, 3]]}  # the policy's own action, unknown states: dropped
+    prog = read_program(path)
+    assert prog.alternatives == {"1-": ((TRACK, 3),)}
+    run = Switching(prog)
+    out = run.run_program("SaccadeTrack")
+    assert (out["actions"], out["outcome"], run.taken) == (3, "1", [SACCADE, SACCADE, TRACK])
+    bare = Switching(read_program(write_program(tmp_path / "p2.json", stage1, result({"1-": SACCADE}),
+                                                repeat={"1-": 2})))
+    out = bare.run_program("SaccadeTrack")
+    assert (out["actions"], out["outcome"]) == (2, "-")
+
+
+ALTERNATIVES_MUST = "alternatives must map policy states to [[action, tries in a row], ...], 1 ≤ n ≤ cap"
+
+
+@pytest.mark.parametrize(
+    ("alternatives", "message"),
+    [('[]', ALTERNATIVES_MUST),
+     ('{"1-": "track"}', ALTERNATIVES_MUST),
+     ('{"1-": [["track(motion)->head"]]}', ALTERNATIVES_MUST),
+     ('{"1-": [["track(motion)->head", 0]]}', ALTERNATIVES_MUST),
+     ('{"1-": [["track(motion)->head", 21]]}', ALTERNATIVES_MUST),
+     ('{"1-": [["track(motion)->head", true]]}', ALTERNATIVES_MUST),
+     ('{"1-": [[3, 1]]}', ALTERNATIVES_MUST),
+     ('{"11": [["track(motion)->head", 1]]}', "alternatives: '11' is not a state of the policy"),
+     ('{"1-": [["grab(left_hand)->left_hand", 1]]}',
+      "alternatives at 1-: unknown action 'grab(left_hand)->left_hand' (not in actions)"),
+     ('{"1-": [["saccade(head)->head", 1]]}',
+      "alternatives at 1-: 'saccade(head)->head' is listed twice or is the policy's own"),
+     ('{"1-": [["track(motion)->head", 1], ["track(motion)->head", 2]]}',
+      "alternatives at 1-: 'track(motion)->head' is listed twice or is the policy's own")],
+)
+def test_a_hostile_alternatives_entry_is_one_positioned_line(tmp_path, stage1, alternatives, message):
+    path = write_program(tmp_path / "program.json", stage1, result({"1-": SACCADE}))
+    head = json.dumps(json.loads(path.read_text()), indent=2)[:-2]
+    text = head + f',\n  "alternatives": {alternatives}\n}}\n'
+    path.write_text(text)
+    with pytest.raises(UserError) as err:
+        read_program(path)
+    assert err.value.message == message
+    assert err.value.position.line == text[: text.index('"alternatives"')].count("\n") + 1

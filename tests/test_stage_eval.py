@@ -21,7 +21,7 @@ from dedsctl.learning.posture import PostureDistribution
 pytest.importorskip("pybullet", reason="the Dexter stage code imports the PyBullet session")
 
 from dedsctl.backends.episodes import Stage  # noqa: E402
-from dedsctl.backends.programs import PredicateBinding, Program, Rule  # noqa: E402
+from dedsctl.backends.programs import Persistence, PredicateBinding, Program, Rule  # noqa: E402
 
 ALL_X = "X" * 3  # the all-unknown start state of a three-predicate stage
 
@@ -119,22 +119,63 @@ def test_program_eval_is_the_frozen_program_played_again(greedy):
         assert prog["stopped_without_action"] == 4 and prog["success_rate"] == 0.0
 
 
-def test_program_eval_takes_a_repeatable_action_again():
-    """A greedy episode that took the same action three times at 1X before it left: as a program that
-    stops after an unchanged step it fails after one action; with 1X among its repeat states it plays the
-    greedy episode whole; allowed two tries in a row there it stops after the second."""
-    def result(trace, final, success):
-        return ev.EpisodeResult("greedy", 0, success, len(trace), 0, 0, 0, tuple(trace), final, False, 0.0)
+def play_held(policy, held, seeds, cap, goal="p_track"):
+    """Independently of episode_eval and backends.programs: play each seed as a learned program holding
+    its states -- at each state its own action, then its alternatives in order, each until it has left
+    the state unchanged its number of tries in a row; a changed state starts from the top; nothing left,
+    or no action of its own there: stop."""
+    session, preds = FakeSession(), toy_stage().program.state
+    successes = actions = 0
+    for seed in seeds:
+        session.reset(seed)
+        state = session.observe(preds)
+        code = "".join(state[b.name] for b in preds)
+        n, queue = 0, None
+        while n < cap and state[goal] != "1":
+            if queue is None:  # a state entered: its ranking from the top
+                own = policy.get(code)
+                queue = [] if own is None else [own] * held.repeat.get(code, 1) + [  # no action: stop
+                    a for a, k in held.alternatives.get(code, ()) for _ in range(k)]
+            if not queue:
+                break
+            session.execute(queue.pop(0))
+            n += 1
+            nxt = session.observe(preds)
+            code2 = "".join(nxt[b.name] for b in preds)
+            if code2 != code:
+                queue = None
+            state, code = nxt, code2
+        successes += state[goal] == "1"
+        actions += n
+    return successes / len(seeds), actions / len(seeds)
 
-    policy = {"XX": SACCADE, "1X": TRACK}
-    runs = [result([("XX", SACCADE), ("1X", TRACK), ("1X", TRACK), ("1X", TRACK)], "11", True),
-            result([("XX", SACCADE), ("1X", TRACK)], "11", True)]
-    stop = ev.as_program(runs, policy, 1)
-    assert (stop["success_rate"], stop["mean_actions"], stop["stopped_unchanged"]) == (0.5, 2.0, 1)
-    again = ev.as_program(runs, policy, 1, repeat={"1X": 3})
-    assert (again["success_rate"], again["mean_actions"], again["stopped_unchanged"]) == (1.0, 3.0, 0)
-    bounded = ev.as_program(runs, policy, 1, repeat={"1X": 2})  # the second unchanged try in a row ends it
-    assert (bounded["success_rate"], bounded["mean_actions"], bounded["stopped_unchanged"]) == (0.5, 2.5, 1)
+
+HELD = [
+    Persistence(),
+    Persistence({"1X": 2}),
+    Persistence({"1X": 2}, {"1X": ((TRACK, 1),)}),
+    Persistence({}, {"1X": ((TRACK, 3),), "XX": ((TRACK, 1),)}),
+]
+
+
+@pytest.mark.parametrize("held", HELD)
+@pytest.mark.parametrize("greedy", [{"XX": SACCADE, "1X": SACCADE}, {"XX": TRACK}, {"XX": SACCADE}])
+def test_program_eval_holds_a_state_as_the_program_does(greedy, held):
+    """With alternatives and repeats, ``program_eval`` equals playing the program anew by an independent
+    rule, and the greedy policy that holds 1X with track after two stayed saccades succeeds where it
+    repeats the saccade to its cap without them."""
+    out = ev.evaluate_stage(FakeSession(), toy_stage(), greedy, None, 1, ev.EvalSettings(episodes=4),
+                            held=held)
+    seeds, _ = ev.achievable_seeds(FakeSession(), ev.eval_seeds(1), 4, 2000)
+    prog = out["program_eval"]
+    assert (prog["success_rate"], prog["mean_actions"]) == play_held(greedy, held, seeds, 4)
+    assert prog["success_rate"] <= out["greedy_eval"]["success_rate"]
+    if greedy == {"XX": SACCADE, "1X": SACCADE}:
+        track_at_1x = "1X" in held.alternatives
+        assert out["greedy_eval"]["success_rate"] == (1.0 if track_at_1x else 0.0)
+        tries = held.repeat.get("1X", 1)  # the saccades 1X may stay before track: 1 + tries + 1 in all
+        assert out["greedy_eval"]["mean_actions"] == (2.0 + tries if track_at_1x else 4.0)
+        assert prog["stopped_unchanged"] == (0 if track_at_1x else 4)
 
 
 @pytest.mark.parametrize("greedy", [{"XX": TRACK}, {"XX": SACCADE, "1X": TRACK}, {}])

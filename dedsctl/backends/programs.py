@@ -9,7 +9,7 @@ Nothing here knows a robot or a simulator: :mod:`dedsctl.backends.session` runs 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -76,12 +76,80 @@ class Program:
     # there (dedsctl/learning/episodic.py, ``repeatable``)
     repeat: Mapping[str, int] = field(default_factory=dict)
     posture: PostureModel | None = None  # learned: the saccade's empirical model it was learned with
+    # learned: per state code, its next valued actions in rank order, each with its tries in a row: taken,
+    # one after the other, where the action before left the state as it was that often (Persistence)
+    alternatives: Mapping[str, tuple[tuple[str, int], ...]] = field(default_factory=dict)
 
     def choose(self, state: Mapping[str, str]) -> str | None:
         for rule in self.rules:
             if rule.matches(state):
                 return None if rule.action == "stop" else rule.action
         return None
+
+    def code(self, state: Mapping[str, str]) -> str:
+        """``state`` as this program's state code (its predicates' values in ``state`` order)."""
+        return "".join(state[b.name] for b in self.state)
+
+    @property
+    def persistence(self) -> Persistence:
+        return Persistence(dict(self.repeat), dict(self.alternatives))
+
+
+@dataclass(frozen=True)
+class Persistence:
+    """How a learned program holds a state: its first action there may take ``repeat[code]`` tries in a
+    row that leave the state as it was (1 where the code is not listed), and then each of
+    ``alternatives[code]`` -- its next valued actions in rank order -- its own number of tries; after the
+    last it stops (its convergence event, Φ̇ = 0).  Plain data: it pickles into evaluation workers.
+
+    Why alternatives: a state code can stand for situations the predicates do not tell apart (stage 2's
+    ``X0-``: reach descending, the hand still far from the ball or already beside it), and a program
+    frozen from 25 episodes may rank first an action one lucky try paid there.  Where that action leaves
+    the state unchanged, the episode has shown it is not the one that works *here*; the program then takes
+    what training valued next, as a robot would try another controller, instead of stopping (and a later
+    stage losing the whole call) or repeating it to the cap.  Every action listed has positive value."""
+
+    repeat: Mapping[str, int] = field(default_factory=dict)
+    alternatives: Mapping[str, tuple[tuple[str, int], ...]] = field(default_factory=dict)
+
+
+class RankedChoice:
+    """One activation of a learned program: which of its ranked actions it takes in the state it is in.
+
+    ``first`` gives the program's own action at a state code (None: it has none, it stops).  Call
+    :meth:`choose` with each state code and :meth:`stayed` after an action that left the state as it
+    was; a changed state starts its ranking again from the top."""
+
+    def __init__(self, first: Callable[[str], str | None], persistence: Persistence) -> None:
+        self.first, self.persistence = first, persistence
+        self.code: str | None = None
+        self.rank = 0  # 0: the program's own action; k: alternatives[code][k - 1]
+        self.in_a_row = 0  # tries of the current rank that left the state as it was
+
+    def choose(self, code: str) -> str | None:
+        """The action to take at ``code`` (None: every ranked action has stayed its tries: stop)."""
+        if code != self.code:
+            self.code, self.rank, self.in_a_row = code, 0, 0
+        if self.rank == 0:
+            return self.first(code)
+        row = self.persistence.alternatives.get(code, ())
+        return row[self.rank - 1][0] if self.rank <= len(row) else None
+
+    def stayed(self) -> None:
+        """The action just chosen left the state as it was."""
+        if self.code is None:
+            return
+        self.in_a_row += 1
+        row = self.persistence.alternatives.get(self.code, ())
+        limit = self.persistence.repeat.get(self.code, 1) if self.rank == 0 else (
+            row[self.rank - 1][1] if self.rank <= len(row) else 1)
+        if self.in_a_row >= limit:
+            self.rank, self.in_a_row = self.rank + 1, 0
+
+    def restart(self) -> None:
+        """Take the program's own action at the current state again (the greedy evaluation, which does
+        not stop where the program would)."""
+        self.rank = self.in_a_row = 0
 
 
 def load_programs(path: Path) -> dict[str, Program]:

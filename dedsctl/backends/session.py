@@ -9,7 +9,9 @@ its goal predicate reads 1 or its action cap; its own predicate then reads the g
 extended action with three outcomes); a learned program also stops when an action leaves its state
 unchanged (``Program.stop_unchanged``), unless that action is one it may repeat there (``Program.repeat``:
 it was not stuck in that state in training), and then after as many tries in a row as training's rate of
-leaving gives it.  A program's predicates are those of the spec it was written for.
+leaving gives it -- and where training valued other actions in that state (``Program.alternatives``) it
+takes those, in rank order, before it stops (:class:`~dedsctl.backends.programs.RankedChoice`).
+A program's predicates are those of the spec it was written for.
 
 Nothing here imports a simulator: the robot (e.g. ``robots/dexter/session.py``) builds its world, body
 and experimenter and hands them over.
@@ -23,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from dedsctl.backends.programs import PredicateBinding, Program, parse_action
+from dedsctl.backends.programs import PredicateBinding, Program, RankedChoice, parse_action
 from dedsctl.control.law import Body
 from dedsctl.control.predicates import PredicateValue as P
 from dedsctl.control.runtime import ExecutionSettings, Runtime
@@ -163,21 +165,22 @@ class EpisodicSession:
         actions = 0
         state = self.observe(preds)
         steps = []  # its own level's steps: where the MMI finds its inner events
-        in_a_row = 0  # the last tries in a row that left the state as it was
+        names = [b.name for b in preds]
+        ranked = RankedChoice(lambda code: prog.choose(dict(zip(names, code, strict=True))),
+                              prog.persistence)
         while actions < (cap or prog.cap) and state[prog.goal] != "1":
-            choice = prog.choose(state)
+            # a learned program stops once every ranked action of its state left it unchanged as often
+            # as it may (its value did not ascend: its convergence event); a hand-written one loops
+            choice = ranked.choose(prog.code(state)) if prog.stop_unchanged else prog.choose(state)
             if choice is None:
                 break
             result = self.execute(choice)
             actions += 1
             nxt = self.observe(preds)
             steps.append({"action": choice, "state": state, "next": nxt, "result": result})
-            unchanged, state = nxt == state, nxt
-            in_a_row = in_a_row + 1 if unchanged else 0
-            if unchanged and prog.stop_unchanged and in_a_row >= prog.repeat.get(
-                "".join(state[b.name] for b in preds), 1
-            ):
-                break  # a learned program's value did not ascend: its convergence event
+            if nxt == state:
+                ranked.stayed()
+            state = nxt
         value = P(state[prog.goal])
         self.outcomes[name] = P.NO_REFERENCE if value is P.UNKNOWN else value
         self.features = saved

@@ -5,13 +5,16 @@ a range disjoint from the training seeds; an episode counts only where the exper
 what the goal needs, and seeds are drawn until ``episodes`` such ones are found -- how many were
 drawn is recorded):
 
-* ``greedy``: the learned policy frozen (a state -> action dict).  A state it never saw gets the
+* ``greedy``: the learned policy frozen (a state -> action dict), holding a state as its program
+  does (a :class:`~dedsctl.backends.programs.Persistence`: where its action left the state unchanged
+  as often as it may, it takes the state's next ranked action; where every one has, it starts the
+  ranking again, which the program does not).  A state it never saw gets the
   stated fallback -- uniform over the actions the supervisor enables there, from the evaluation's
   own seeded generator -- and every such choice is counted (``fallbacks``);
 * ``reference``: the paper's program of the stage from ``robots/dexter/programs.yaml``;
 * ``random``: uniform over the enabled actions, seeded;
 * ``program_eval``: the greedy episodes as the frozen program plays them in a later stage
-  (:func:`as_program`: it stops where the greedy chooser falls back or repeats an unchanged state).
+  (:func:`as_program`: it stops where the greedy chooser falls back or starts a ranking again).
 
 Each gives ``{episodes, success_rate, mean_actions}`` plus the counts behind them (successes,
 safety violations, reaches to the distractor, fallbacks).  The episodes are played by the one
@@ -41,6 +44,8 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
+
+from dedsctl.backends.programs import Persistence, RankedChoice
 
 EVAL_SEED_BASE = 1_000_000_000  # evaluation seeds: EVAL_SEED_BASE + run seed * 100_000 + k
 FALLBACK = "uniform over the actions the supervisor enables (seeded), counted as fallbacks"
@@ -118,22 +123,36 @@ def episode_rng(run_seed: int, stream: int, k: int) -> np.random.Generator:
 
 
 class GreedyChooser:
-    """A frozen state -> action policy; an unseen state (or a disabled choice) takes the fallback."""
+    """A frozen state -> action policy, holding a state as its program does (``held``; without it the
+    policy's action is taken again for as long as the state stays); an unseen state (or a disabled
+    choice) takes the fallback.  Its tags: ``policy``, ``again`` (every ranked action of the state has
+    stayed its tries: the program would stop here, the greedy policy starts the ranking again) and
+    ``fallback``."""
 
     def __init__(
-        self, policy: Mapping[str, str], enabled: Enabled | EnabledTable, seed: int | np.random.Generator
+        self, policy: Mapping[str, str], enabled: Enabled | EnabledTable, seed: int | np.random.Generator,
+        held: Persistence | None = None,
     ) -> None:
         self.policy = dict(policy)
         self.enabled = enabled
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.fallbacks = 0
+        self.ranked = RankedChoice(self.policy.get, held if held is not None else Persistence())
+        self.held = held is not None
+        self.last: str | None = None  # the state code of the last choice
 
     def __call__(self, state: dict[str, str]) -> tuple[str | None, str]:
         code = "".join(state[p] for p in self.enabled.predicates)
+        if self.held and self.last == code:
+            self.ranked.stayed()
+        self.last = code
         allowed = self.enabled(state)
-        action = self.policy.get(code)
+        action, tag = self.ranked.choose(code), "policy"
+        if action is None and code in self.policy:
+            self.ranked.restart()
+            action, tag = self.ranked.choose(code), "again" if self.held else "policy"
         if action is not None and action in allowed:
-            return action, "policy"
+            return action, tag
         if not allowed:
             return None, "fallback"
         self.fallbacks += 1
@@ -192,6 +211,7 @@ class EvalContext:
     run_seed: int
     cap: int
     is_unsafe: Callable[[str], bool] | None = None
+    held: Persistence | None = None  # how the greedy policy holds a state (its program's Persistence)
 
 
 @dataclass(frozen=True)
@@ -211,6 +231,7 @@ class EpisodeResult:
     wall: float
     measured: tuple[float, ...] = ()  # the joints and the ball's position at the end (equality checks)
     shared: bool = False  # a reference episode taken from the greedy one it provably repeats
+    chosen: tuple[str, ...] = ()  # per step, the chooser's tag (policy, again, fallback); () : not kept
 
 
 def play_task(session: Any, ctx: EvalContext, policy: str, k: int, seed: int) -> EpisodeResult:
@@ -222,13 +243,14 @@ def play_task(session: Any, ctx: EvalContext, policy: str, k: int, seed: int) ->
     session.reset(seed)
     chooser: Any
     if policy == "greedy":
-        chooser = GreedyChooser(ctx.greedy, ctx.enabled, episode_rng(ctx.run_seed, GREEDY_STREAM, k))
+        rng = episode_rng(ctx.run_seed, GREEDY_STREAM, k)
+        chooser = GreedyChooser(ctx.greedy, ctx.enabled, rng, ctx.held)
     elif policy == "random":
         chooser = RandomChooser(ctx.enabled, episode_rng(ctx.run_seed, RANDOM_STREAM, k))
     else:
         def chooser(state: dict[str, str]) -> tuple[str | None, str]:
             return prog.choose(state), "policy"
-    trace = []
+    trace, chosen = [], []
     gen = play_episode(session, ctx.stage, chooser, k, ctx.cap, ctx.is_unsafe)
     while True:
         try:
@@ -237,6 +259,7 @@ def play_task(session: Any, ctx: EvalContext, policy: str, k: int, seed: int) ->
             out = stop.value
             break
         trace.append((rec["state"], rec["action"]))
+        chosen.append(str(rec.get("chosen_by", "policy")))
     final = "".join(out.state[b.name] for b in prog.state)
     success = out.state[prog.goal] == "1"
     measured = session.world.snapshot().fingerprint()
@@ -244,6 +267,7 @@ def play_task(session: Any, ctx: EvalContext, policy: str, k: int, seed: int) ->
         policy, k, success, out.actions, out.safety_violations, out.distractor_reaches,
         chooser.fallbacks if isinstance(chooser, GreedyChooser) else 0, tuple(trace), final,
         not success and out.actions < ctx.cap, time.perf_counter() - t0, measured,
+        chosen=tuple(chosen) if policy == "greedy" else (),
     )
 
 
@@ -261,36 +285,28 @@ def reference_repeats(ctx: EvalContext, greedy: EpisodeResult) -> bool:
     return not greedy.ended_by_chooser or choice(greedy.final) is None
 
 
-def as_program(
-    results: Sequence[EpisodeResult], policy: Mapping[str, str], goal_index: int,
-    repeat: Mapping[str, int] | None = None,
-) -> dict[str, Any]:
+def as_program(results: Sequence[EpisodeResult], goal_index: int) -> dict[str, Any]:
     """``program_eval``: the greedy episodes as the frozen program (program.json) plays them later.
 
     Why: evaluation's greedy chooser takes a counted uniform fallback where the policy has no action, and
-    repeats an action that left its state unchanged, while the program a later stage runs stops at both
-    (dedsctl/learning/programfile.py, ``stop_unchanged``).  The two play the same episode, seed and actions
-    up to the first such point, so the program's episode is the greedy one's prefix: it ends at the goal,
-    at a state without a policy action (or whose action the greedy chooser could not take), or after an
-    action that left the state as it was -- unless that state is in ``repeat`` (the program takes its
-    action again there, as the greedy chooser does, up to ``repeat[state]`` tries in a row).  No episode is
-    played again."""
-    repeat = repeat or {}
+    starts a state's ranking again where every ranked action has left it unchanged as often as it may,
+    while the program a later stage runs stops at both (dedsctl/backends/session.py, ``run_program``).
+    Up to the first such step the two choose alike (the same :class:`RankedChoice`) and play the same
+    episode, seed and actions, so the program's episode is the greedy one's prefix: it ends at the goal,
+    before the first step the chooser tagged ``fallback`` (a state without a policy action, or one the
+    supervisor disables) or ``again``, or at the greedy episode's own end.  No episode is played again."""
     successes = actions = holes = unchanged = 0
     for r in results:
         states = [s for s, _ in r.trace] + [r.final]
-        n, ok, in_a_row = 0, False, 0
-        for i, (code, action) in enumerate(r.trace):
-            if policy.get(code) != action:
-                holes += 1
+        n, ok = 0, False
+        for i, tag in enumerate(r.chosen or ("policy",) * len(r.trace)):
+            if tag != "policy":
+                holes += tag == "fallback"
+                unchanged += tag == "again"
                 break
             n += 1
             if states[i + 1][goal_index] == "1":
                 ok = True
-                break
-            in_a_row = in_a_row + 1 if states[i + 1] == code else 0
-            if in_a_row >= repeat.get(code, 1):
-                unchanged += 1
                 break
         else:
             ok = bool(r.success)  # no step, or the greedy episode's own end (its cap)
@@ -304,8 +320,8 @@ def as_program(
         "successes": successes,
         "stopped_without_action": holes,
         "stopped_unchanged": unchanged,
-        "from": "the greedy episodes' prefixes: the program stops where the policy has no action and after "
-                "an action that left its state unchanged (but in its repeat states)",
+        "from": "the greedy episodes' prefixes: the program stops where the policy has no action and where "
+                "every ranked action of its state left the state unchanged as often as it may",
     }
 
 
@@ -334,8 +350,10 @@ def evaluate_stage(
     exclude_seeds: Iterable[int] = (),
     is_unsafe: Callable[[str], bool] | None = None,
     opener: Callable[[], Any] | None = None,
+    held: Persistence | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """``greedy_eval``, ``reference_eval`` and ``random_eval`` of a stage over the same episodes.
+    """``greedy_eval``, ``reference_eval`` and ``random_eval`` of a stage over the same episodes
+    (``held``: how the greedy policy holds a state, as its program does; None: one try, then again).
 
     ``stage`` is the episodes code's Stage (its program: predicates, actions, goal, cap); the
     reference is that program itself.  ``opener`` (picklable, e.g. a
@@ -344,7 +362,7 @@ def evaluate_stage(
     """
     pending = start_evaluation(session, stage, supervisor, run_seed, settings, exclude_seeds, is_unsafe,
                                opener)
-    return pending.finish(greedy)
+    return pending.finish(greedy, held)
 
 
 @dataclass
@@ -367,15 +385,15 @@ class PendingEvaluation:
     def cancel(self) -> None:
         self.runner.close()
 
-    def finish(self, greedy: Mapping[str, str], repeat: Mapping[str, int] | None = None
+    def finish(self, greedy: Mapping[str, str], held: Persistence | None = None
                ) -> dict[str, dict[str, Any]]:
-        """The three evaluations and ``program_eval`` (``repeat``: the program's states where it takes an
-        action that left its state unchanged again, :func:`as_program`)."""
-        results = self.runner.finish(dict(greedy))
+        """The three evaluations and ``program_eval`` (``held``: how the program holds its states, which
+        the greedy chooser follows too; :func:`as_program`)."""
+        results = self.runner.finish(dict(greedy), held if held is not None else Persistence())
         played = {p: sorted((r for r in results if r.policy == p), key=lambda r: r.k) for p in POLICIES}
         out = {f"{p}_eval": summarise(played[p]) for p in POLICIES}
         out["greedy_eval"]["fallbacks"] = sum(r.fallbacks for r in played["greedy"])
-        out["program_eval"] = as_program(played["greedy"], greedy, self.goal_index, repeat)
+        out["program_eval"] = as_program(played["greedy"], self.goal_index)
         out["greedy_eval"]["fallback"] = FALLBACK
         out["reference_eval"]["shared_with_greedy"] = sum(
             r.shared for r in results if r.policy == "reference"

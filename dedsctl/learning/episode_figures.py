@@ -33,7 +33,8 @@ FRAME = (200, 150)  # each half of a frame (side view, left camera), px
 
 
 def write_all(out: Path, metrics: Mapping[str, Any], episodes: Sequence[Any], steps: Sequence[dict[str, Any]],
-              session: Any, stage: Any, greedy: Mapping[str, str], seed: int, render: bool) -> list[str]:
+              session: Any, stage: Any, greedy: Mapping[str, str], seed: int, render: bool,
+              held: Any = None) -> list[str]:
     """Every figure of a stage run; returns the warnings of those that could not be made."""
     warnings = []
     programs = set(session.programs)
@@ -48,7 +49,8 @@ def write_all(out: Path, metrics: Mapping[str, Any], episodes: Sequence[Any], st
         posture_figure(out / "posture.png", metrics["posture"])
     if render:
         try:
-            greedy_gif(out / "greedy.gif", out / "camera.png", session, stage, greedy, metrics, seed)
+            greedy_gif(out / "greedy.gif", out / "camera.png", session, stage, greedy, metrics, seed,
+                       held=held)
         except Exception as err:  # rendering is an extra: the run's results stand without it
             warnings.append(f"greedy.gif/camera.png not written: {type(err).__name__}: {err}")
     return warnings
@@ -183,7 +185,7 @@ def _frame(session: Any) -> np.ndarray:
 
 
 def greedy_gif(gif: Path, png: Path, session: Any, stage: Any, greedy: Mapping[str, str],
-               metrics: Mapping[str, Any], seed: int, chooser: Any = None) -> None:
+               metrics: Mapping[str, Any], seed: int, chooser: Any = None, held: Any = None) -> None:
     """Play the greedy policy on the first evaluation seed, rendering every ``GIF_EVERY`` control ticks
     (``chooser``: the evaluation's own greedy chooser of that episode; else one seeded by ``seed``)."""
     from PIL import Image
@@ -205,7 +207,7 @@ def greedy_gif(gif: Path, png: Path, session: Any, stage: Any, greedy: Mapping[s
     frames.append(_frame(session))
     prog = stage.program
     if chooser is None:
-        chooser = GreedyChooser(greedy, Enabled(prog.actions, [b.name for b in prog.state], None), seed)
+        chooser = GreedyChooser(greedy, Enabled(prog.actions, [b.name for b in prog.state], None), seed, held)
     session.world.tick_hooks.append(hook)
     try:
         for _ in play_episode(session, stage, chooser, 0, prog.cap):

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from dedsctl.backends.programs import Persistence
 from dedsctl.learning.episode_eval import EpisodeResult, EvalContext, play_task
 
 _WORKER: dict[str, Any] = {}  # in a worker process: its ForkedEpisodes
@@ -66,8 +67,9 @@ class ForkedEpisodes:
         self.session = opener()
         self.ctx = ctx
 
-    def play(self, policy: str, k: int, seed: int, greedy: Mapping[str, str] | None = None) -> EpisodeResult:
-        ctx = self.ctx if greedy is None else dataclasses.replace(self.ctx, greedy=dict(greedy))
+    def play(self, policy: str, k: int, seed: int, greedy: Mapping[str, str] | None = None,
+             held: Persistence | None = None) -> EpisodeResult:
+        ctx = self.ctx if greedy is None else dataclasses.replace(self.ctx, greedy=dict(greedy), held=held)
         read, write = os.pipe()
         pid = os.fork()
         if pid == 0:  # the child: play, report, leave without running the parent's exit handlers
@@ -104,8 +106,9 @@ def _init(opener: Callable[[], Any], ctx: EvalContext) -> None:
     _WORKER["episodes"] = ForkedEpisodes(opener, ctx)
 
 
-def _play(policy: str, k: int, seed: int, greedy: Mapping[str, str] | None) -> EpisodeResult:
-    result: EpisodeResult = _WORKER["episodes"].play(policy, k, seed, greedy)
+def _play(policy: str, k: int, seed: int, greedy: Mapping[str, str] | None,
+          held: Persistence | None = None) -> EpisodeResult:
+    result: EpisodeResult = _WORKER["episodes"].play(policy, k, seed, greedy, held)
     return result
 
 
@@ -141,12 +144,13 @@ class EpisodeRunner:
         self.fixed = True
         return True
 
-    def finish(self, greedy: Mapping[str, str]) -> list[EpisodeResult]:
-        """Every episode of the three policies (in no particular order); the workers are shut down."""
+    def finish(self, greedy: Mapping[str, str], held: Persistence | None = None) -> list[EpisodeResult]:
+        """Every episode of the three policies (in no particular order); the workers are shut down.
+        ``held``: how the greedy policy holds a state (its program's; None: it repeats its action)."""
         try:
             if self.pool is None:
-                return self._serial(dict(greedy))
-            return self._pooled(dict(greedy))
+                return self._serial(dict(greedy), held)
+            return self._pooled(dict(greedy), held)
         finally:
             self.close()
 
@@ -160,24 +164,26 @@ class EpisodeRunner:
             self.forked.close()
             self.forked = None
 
-    def _serial(self, greedy: dict[str, str]) -> list[EpisodeResult]:
+    def _serial(self, greedy: dict[str, str], held: Persistence | None) -> list[EpisodeResult]:
         if self.forked is not None:
-            play: Callable[..., EpisodeResult] = lambda p, k, s: self.forked.play(p, k, s, greedy)  # noqa: E731
+            forked = self.forked
+            play: Callable[..., EpisodeResult] = lambda p, k, s: forked.play(p, k, s, greedy, held)  # noqa: E731
         else:
-            ctx = dataclasses.replace(self.ctx, greedy=greedy)
+            ctx = dataclasses.replace(self.ctx, greedy=greedy, held=held)
             play = lambda p, k, s: play_task(self.session, ctx, p, k, s)  # noqa: E731
         results = [play(p, k, s) for p in ("greedy", "random") for k, s in enumerate(self.seeds)]
         for g in [r for r in results if r.policy == "greedy"]:
             results.append(_shared(g) if self.share(g) else play("reference", g.k, self.seeds[g.k]))
         return results
 
-    def _pooled(self, greedy: dict[str, str]) -> list[EpisodeResult]:
+    def _pooled(self, greedy: dict[str, str], held: Persistence | None) -> list[EpisodeResult]:
         assert self.pool is not None
         pool = self.pool
         policies = ("greedy",) if self.fixed else ("greedy", "random")
         for policy in policies:
             for k, s in enumerate(self.seeds):
-                self.pending.add(pool.submit(_play, policy, k, s, greedy if policy == "greedy" else None))
+                self.pending.add(pool.submit(_play, policy, k, s, greedy if policy == "greedy" else None,
+                                             held if policy == "greedy" else None))
         results: list[EpisodeResult] = []
         while self.pending:
             done, self.pending = wait(self.pending, return_when=FIRST_COMPLETED)

@@ -60,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from dedsctl.backends.programs import Persistence
 from dedsctl.errors import UserError
 from dedsctl.learning.episodic_model import StageModel
 from dedsctl.learning.mmi import (
@@ -169,6 +170,8 @@ class TrainingResult:
     episodes: list[EpisodeRecord]
     program_outcomes: dict[str, dict[str, int]]  # program action -> its outcome counts {-, 0, 1}
     goal_outcomes: dict[str, int] = field(default_factory=dict)  # the goal's final value {-, 0, 1} (X as -)
+    # how the frozen program holds a state: its first action's tries in a row, its alternatives
+    persistence: Persistence = field(default_factory=Persistence)
 
 
 @dataclass(frozen=True)
@@ -323,7 +326,21 @@ def greedy_policy(
     episodes without a graspable object).  Passing over all of them left that state without a policy, so
     the frozen ReachGrab stopped there in the next stage.  Passing over a stuck action only ever meant
     preferring one that leaves."""
-    out = {}
+    return {s: row[0] for s, row in ranked_policy(q, stays, tries, lcb_c, span).items()}
+
+
+def ranked_policy(
+    q: Mapping[str, Mapping[str, float]],
+    stays: Mapping[str, set[str]] | None = None,
+    tries: Mapping[tuple[str, str], int] | None = None,
+    lcb_c: float = 0.0,
+    span: float = 1.0,
+) -> dict[str, list[str]]:
+    """Per state, its candidate actions in :func:`greedy_policy`'s rank, best first: the valued ones
+    (Q > 0) that are not stuck, or all valued ones where each is; a state without one is left out.
+    The frozen program takes the first and the others in turn where one leaves the state unchanged
+    (:func:`persistence`)."""
+    out: dict[str, list[str]] = {}
     for s, row in q.items():
         skip = stays.get(s, set()) if stays else set()
         valued = {a: v for a, v in row.items() if v > 0}
@@ -333,8 +350,8 @@ def greedy_policy(
             for a, v in kept.items():
                 n = max(1, tries.get((s, a), 1)) if tries else 1
                 ranks[a] = (v - lcb_c * span / math.sqrt(n), v, n)  # equal bounds: Q, then tries
-            best = max(ranks.values())
-            out[s] = next(a for a, r in ranks.items() if r == best)
+            # a stable sort: equal ranks keep the row's order (the supervisor's), the first of them first
+            out[s] = sorted(kept, key=lambda a: ranks[a], reverse=True)
     return out
 
 
@@ -396,14 +413,44 @@ def repeatable(policy: Mapping[str, str], episodes: list[EpisodeRecord], cap: in
     return out
 
 
-def frozen_policy(q: Mapping[str, Mapping[str, float]], episodes: list[EpisodeRecord],
-                  settings: EpisodicSettings) -> dict[str, str]:
-    """The policy a finished stage freezes into its program: :func:`greedy_policy` with the stuck
+def persistence(ranked: Mapping[str, list[str]], episodes: list[EpisodeRecord], cap: int) -> Persistence:
+    """How the frozen program holds each state (:class:`~dedsctl.backends.programs.Persistence`): its
+    first action's tries in a row where that action is not stuck (:func:`repeatable`), and the rest of the
+    state's ranking as alternatives, each with its own tries in a row by the same rule (1 for a stuck
+    one).  Why the same rule: an action that left the state in k of its n training tries is allowed the
+    mean number of tries to leave at Laplace's estimate of that rate, whichever rank it has."""
+    counts = action_tries(episodes)
+    stuck = _stuck(counts, cap)
+
+    def tries_in_a_row(s: str, a: str) -> int:
+        if a in stuck.get(s, set()):
+            return 1
+        n, left = counts.get((s, a), (0, 0))
+        return min(cap, -(-(n + 2) // (left + 1)))
+
+    first = {s: row[0] for s, row in ranked.items()}
+    return Persistence(
+        repeatable(first, episodes, cap),
+        {s: tuple((a, tries_in_a_row(s, a)) for a in row[1:])
+         for s, row in sorted(ranked.items()) if len(row) > 1},
+    )
+
+
+def frozen_ranking(q: Mapping[str, Mapping[str, float]], episodes: list[EpisodeRecord],
+                   settings: EpisodicSettings) -> dict[str, list[str]]:
+    """The ranking a finished stage freezes into its program: :func:`ranked_policy` with the stuck
     actions, the tries and the largest reward of ``episodes``."""
     counts = action_tries(episodes)  # one pass over the steps for both the tries and the stuck actions
     tries = {k: n for k, (n, _) in counts.items()}
     span = max((st["reward"] for ep in episodes for st in ep.steps), default=0.0) or 1.0
-    return greedy_policy(q, _stuck(counts, settings.cap), tries, settings.lcb_c, span)
+    return ranked_policy(q, _stuck(counts, settings.cap), tries, settings.lcb_c, span)
+
+
+def frozen_policy(q: Mapping[str, Mapping[str, float]], episodes: list[EpisodeRecord],
+                  settings: EpisodicSettings) -> dict[str, str]:
+    """The policy a finished stage freezes into its program: :func:`greedy_policy` with the stuck
+    actions, the tries and the largest reward of ``episodes`` (the first of :func:`frozen_ranking`)."""
+    return {s: row[0] for s, row in frozen_ranking(q, episodes, settings).items()}
 
 
 def choose(
@@ -606,4 +653,6 @@ def train(
         records.append(record)
         if on_episode is not None:
             on_episode(record)  # before the next reset: the session still shows the episode's end
-    return TrainingResult(q, frozen_policy(q, records, settings), records, program_outcomes, goal_outcomes)
+    ranking = frozen_ranking(q, records, settings)
+    return TrainingResult(q, {s: row[0] for s, row in ranking.items()}, records, program_outcomes,
+                          goal_outcomes, persistence(ranking, records, settings.cap))

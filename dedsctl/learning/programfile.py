@@ -15,7 +15,10 @@ states listed under ``repeat`` (optional; written since 2026-12-25): there its a
 more than 1/cap of its training tries (not stuck: ``episodic.repeatable``, which the stage computes),
 so it is taken again, as the greedy evaluation does, up to the number of tries in a row given with the
 state (``{"10-": 5}``: ⌈(n + 2)/(k + 1)⌉ for n training tries of which k left; since 2026-12-25) -- a
-list of states, as written before, allows the cap.  Written
+list of states, as written before, allows the cap.  Under ``alternatives`` (optional; since 2026-12-25,
+sixteenth revision) a state lists the next valued actions of its ranking with their tries in a row
+(``{"X0-": [["reach(left_arm)->left_arm", 3]]}``): where the policy's action has stayed its tries, the
+program takes these in turn before it stops (``backends.programs.RankedChoice``).  Written
 atomically (dedsctl/fileio.py); read with strict checks,
 every problem one positioned line (hostile files: wrong types, unknown actions or predicates, NaN, huge).
 """
@@ -25,7 +28,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -55,8 +58,9 @@ KEYS = {
 #: keys a program.json may hold: ``posture``, the saccade's empirical model Pr(θ_head | u = u₀) the
 #: program was learned with ({"postures": [[pan, tilt], ...], "weights": [...]}; stage 1 writes it)
 #: ``repeat``, the policy states whose action is taken again when it left the state unchanged, each with
-#: the most tries in a row ({"10-": 5}; a list of states: up to the cap)
-OPTIONAL = {"posture", "repeat"}
+#: the most tries in a row ({"10-": 5}; a list of states: up to the cap); ``alternatives``, per policy
+#: state the next actions of its ranking, each with its tries in a row ({"X0-": [["reach(…)->…", 3]]})
+OPTIONAL = {"posture", "repeat", "alternatives"}
 MAX_CELLS = 10_000
 
 
@@ -69,9 +73,10 @@ def program_data(
     cap: int | None = None,
     posture: PostureModel | None = None,
     repeat: Mapping[str, int] | None = None,
+    alternatives: Mapping[str, Sequence[tuple[str, int]]] | None = None,
 ) -> dict[str, Any]:
     """The program.json content of a trained stage (a LearningStage and its TrainingResult); ``repeat``
-    (``episodic.repeatable`` of its training episodes) is written when given."""
+    and ``alternatives`` (``episodic.persistence`` of its training episodes) are written when given."""
     state = []
     for b in stage.predicates:
         entry: dict[str, Any] = {"name": b.name}
@@ -88,6 +93,11 @@ def program_data(
     limit = int(cap if cap is not None else stage.cap)
     if repeat is not None:  # within the cap written beside it, which read_program holds it to
         extra["repeat"] = {s: min(int(repeat[s]), limit) for s in sorted(repeat) if s in policy}
+    if alternatives:
+        rows = {s: [[a, min(int(n), limit)] for a, n in alternatives[s]
+                    if a in stage.actions and a != policy[s]]
+                for s in sorted(alternatives) if s in policy}
+        extra["alternatives"] = {s: row for s, row in rows.items() if row}
     return {
         "format": FORMAT,
         "version": VERSION,
@@ -113,6 +123,7 @@ def write_program(
     cap: int | None = None,
     posture: PostureModel | None = None,
     repeat: Mapping[str, int] | None = None,
+    alternatives: Mapping[str, Sequence[tuple[str, int]]] | None = None,
 ) -> Path:
     """Write ``path`` (program.json) atomically; the spec is recorded relative to its directory."""
     path = Path(path)
@@ -121,7 +132,7 @@ def write_program(
         rel = str(Path(_relpath(spec, path.resolve().parent)))
     except ValueError:
         rel = str(spec)
-    data = program_data(stage, result, name, rel, features, cap, posture, repeat)
+    data = program_data(stage, result, name, rel, features, cap, posture, repeat, alternatives)
     atomic_write_text(path, json.dumps(data, indent=2, ensure_ascii=False) + "\n")
     return path
 
@@ -138,12 +149,14 @@ class _Checker:
     def __init__(self, text: str, file: str) -> None:
         self.text, self.file = text, file
 
-    def fail(self, message: str, near: str | None = None) -> UserError:
+    def fail(self, message: str, near: str | None = None, after: str | None = None) -> UserError:
+        """``near``'s first occurrence, or its first one after key ``after``'s (a state under a key)."""
         pos = Position(self.file)
         if near is not None:
-            k = self.text.find(json.dumps(near, ensure_ascii=False))
+            start = max(0, self.text.find(json.dumps(after, ensure_ascii=False))) if after is not None else 0
+            k = self.text.find(json.dumps(near, ensure_ascii=False), start)
             if k < 0:
-                k = self.text.find(json.dumps(near))
+                k = self.text.find(json.dumps(near), start)
             if k >= 0:
                 head = self.text[:k]
                 pos = Position(self.file, head.count("\n") + 1, k - (head.rfind("\n") + 1) + 1)
@@ -269,6 +282,7 @@ def read_program(path: str | Path) -> Program:
             raise ck.fail(f"repeat: {r!r} is not a state of the policy"[:200], "repeat")
         if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= cap:
             raise ck.fail(what, "repeat")
+    alternatives = _check_alternatives(ck, data.get("alternatives", {}), policy, actions, cap)
     return Program(
         name=name,
         goal=goal,
@@ -281,7 +295,41 @@ def read_program(path: str | Path) -> Program:
         stop_unchanged=True,
         posture=posture,
         repeat=dict(repeat),
+        alternatives=alternatives,
     )
+
+
+def _check_alternatives(ck: _Checker, value: Any, policy: Mapping[str, Any], actions: tuple[str, ...],
+                        cap: int) -> dict[str, tuple[tuple[str, int], ...]]:
+    """``alternatives``: per policy state, distinct actions of ``actions`` other than the policy's own,
+    each with its tries in a row, 1 ≤ n ≤ cap."""
+    what = 'alternatives must map policy states to [[action, tries in a row], ...], 1 ≤ n ≤ cap'
+    if not isinstance(value, dict):
+        raise ck.fail(what, "alternatives")
+    out: dict[str, tuple[tuple[str, int], ...]] = {}
+    for s, row in value.items():
+        if s not in policy:
+            raise ck.fail(f"alternatives: {s!r} is not a state of the policy"[:200], "alternatives")
+        if not isinstance(row, list):
+            raise ck.fail(what, s, "alternatives")
+        seen = {normalize_action_name(policy[s])}
+        entries = []
+        for entry in row:
+            ok = isinstance(entry, list) and len(entry) == 2 and isinstance(entry[0], str)
+            n = entry[1] if ok else None
+            if not ok or not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= cap:
+                raise ck.fail(what, s, "alternatives")
+            a = normalize_action_name(entry[0])
+            if a not in actions:
+                unknown = f"alternatives at {s}: unknown action {entry[0]!r} (not in actions)"
+                raise ck.fail(unknown[:200], s, "alternatives")
+            if a in seen:
+                twice = f"alternatives at {s}: {entry[0]!r} is listed twice or is the policy's own"
+                raise ck.fail(twice[:200], s, "alternatives")
+            seen.add(a)
+            entries.append((a, int(n)))
+        out[s] = tuple(entries)
+    return out
 
 
 def _check_posture(ck: _Checker, value: Any) -> PostureModel:

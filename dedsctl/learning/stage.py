@@ -36,7 +36,6 @@ from dedsctl.errors import UserError
 from dedsctl.fileio import atomic_write_bytes
 from dedsctl.learning import rundir
 from dedsctl.learning.episode_eval import EvalSettings, start_evaluation
-from dedsctl.learning.episodic import repeatable
 from dedsctl.learning.posture import PostureDistribution, carried_posture, posture_model
 from dedsctl.learning.stage_summary import mmi_rewards, policy_chain
 
@@ -249,9 +248,9 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     cpu1 = os.times()
     episodes = list(result.episodes)
     steps = [s for e in episodes for s in e.steps]
-    repeat = repeatable(result.greedy, episodes, settings.cap)  # program.json and program_eval alike
+    held = result.persistence  # program.json, the greedy evaluation and program_eval alike
     write_program(out / PROGRAM, prep.learning, result, None if posture is None else posture_model(posture),
-                  repeat)
+                  held)
     progress(f"evaluating over {cfg.eval_episodes} achievable episodes (greedy, reference, random)")
     t_eval = time.perf_counter()
     weights = tuple(float(w) for w in posture.weights) if posture is not None else fixed_weights
@@ -260,11 +259,11 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
     if early is not None and set(exclude) != set(planned):  # training played other seeds: start again
         early.cancel()
         early = None
-    gif = (start_gif(out, opener, session, stage, result.greedy, prep.supervisor, cfg.seed, exclude)
+    gif = (start_gif(out, opener, session, stage, result.greedy, prep.supervisor, cfg.seed, exclude, held)
            if cfg.figures else None)
     pending = early or start_evaluation(session, stage, prep.supervisor, cfg.seed, eval_settings, exclude,
                                         is_unsafe, opener)
-    evals = pending.finish(result.greedy, repeat)
+    evals = pending.finish(result.greedy, held)
     eval_seconds = time.perf_counter() - t_eval
     cpu2 = os.times()
     start = "X" * len(names)
@@ -300,7 +299,7 @@ def _learn_and_evaluate(cfg: StageConfig, prep: Prepared, settings: Any, session
         metrics["saccade_model"] = "uniform" if carried is None else f"carried by {carried[0]}"
     progress("figures")
     metrics["warnings"] = figs.write_all(out, metrics, episodes, steps, session, stage, result.greedy,
-                                         cfg.seed, render=cfg.figures and gif is None)
+                                         cfg.seed, render=cfg.figures and gif is None, held=held)
     if gif is not None:
         metrics["warnings"] += gif.wait()
     return metrics
@@ -338,7 +337,7 @@ def _start_fixed_evaluation(cfg: StageConfig, prep: Prepared, settings: Any,
 
 
 def start_gif(out: Path, opener: Any, session: Any, stage: Any, greedy: Mapping[str, str], supervisor: Any,
-              seed: int, exclude: list[int]) -> Any:
+              seed: int, exclude: list[int], held: Any = None) -> Any:
     """Render the GIF of the first evaluation episode in a forked process (None: not possible here, or
     no achievable seed: the figures then render it in this process, after the evaluation)."""
     from dedsctl.learning import episode_eval as ev
@@ -352,15 +351,16 @@ def start_gif(out: Path, opener: Any, session: Any, stage: Any, greedy: Mapping[
         return None
     names = [b.name for b in stage.program.state]
     chooser = ev.GreedyChooser(greedy, ev.Enabled(stage.program.actions, names, supervisor),
-                               ev.episode_rng(seed, ev.GREEDY_STREAM, 0))
+                               ev.episode_rng(seed, ev.GREEDY_STREAM, 0), held)
     return BackgroundGif(out, opener, stage, greedy, seeds[0], chooser)
 
 
-def write_program(path: Path, stage: Any, result: Any, posture: Any = None,
-                  repeat: Mapping[str, int] | None = None) -> None:
+def write_program(path: Path, stage: Any, result: Any, posture: Any = None, held: Any = None) -> None:
+    """program.json, with how the program holds its states (``held``: a Persistence) when given."""
     from dedsctl.learning.programfile import write_program as write
 
-    write(path, stage, result, posture=posture, repeat=repeat)
+    write(path, stage, result, posture=posture, repeat=None if held is None else held.repeat,
+          alternatives=None if held is None else held.alternatives)
 
 
 def _cpu(a: os.times_result, b: os.times_result, children: bool = False) -> float:
