@@ -137,6 +137,7 @@ class GreedyChooser:
         self.enabled = enabled
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.fallbacks = 0
+        # without ``held`` no stay is recorded, so the ranking never moves past the policy's own action
         self.ranked = RankedChoice(self.policy.get, held if held is not None else Persistence())
         self.held = held is not None
         self.last: str | None = None  # the state code of the last choice
@@ -148,9 +149,9 @@ class GreedyChooser:
         self.last = code
         allowed = self.enabled(state)
         action, tag = self.ranked.choose(code), "policy"
-        if action is None and code in self.policy:
+        if action is None and code in self.policy:  # every ranked action stayed: the program stops here
             self.ranked.restart()
-            action, tag = self.ranked.choose(code), "again" if self.held else "policy"
+            action, tag = self.ranked.choose(code), "again"
         if action is not None and action in allowed:
             return action, tag
         if not allowed:

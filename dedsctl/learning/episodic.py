@@ -404,43 +404,42 @@ def repeatable(policy: Mapping[str, str], episodes: list[EpisodeRecord], cap: in
     evaluation had not finished after 73 minutes (docs/results.md, twelfth revision)."""
     counts = action_tries(episodes)
     stuck = _stuck(counts, cap)
-    out: dict[str, int] = {}
-    for s, a in policy.items():
-        if a in stuck.get(s, set()):
-            continue
-        n, left = counts.get((s, a), (0, 0))
-        out[s] = min(cap, -(-(n + 2) // (left + 1)))
-    return out
+    return {s: _in_a_row(counts, s, a, cap) for s, a in policy.items() if a not in stuck.get(s, set())}
 
 
-def persistence(ranked: Mapping[str, list[str]], episodes: list[EpisodeRecord], cap: int) -> Persistence:
+def _in_a_row(counts: Mapping[tuple[str, str], tuple[int, int]], s: str, a: str, cap: int) -> int:
+    """⌈(n + 2) / (k + 1)⌉ for n tries of ``a`` in ``s`` of which k left, at most ``cap``."""
+    n, left = counts.get((s, a), (0, 0))
+    return min(cap, -(-(n + 2) // (left + 1)))
+
+
+def persistence(ranked: Mapping[str, list[str]], episodes: list[EpisodeRecord], cap: int,
+                counts: Mapping[tuple[str, str], tuple[int, int]] | None = None) -> Persistence:
     """How the frozen program holds each state (:class:`~dedsctl.backends.programs.Persistence`): its
     first action's tries in a row where that action is not stuck (:func:`repeatable`), and the rest of the
     state's ranking as alternatives, each with its own tries in a row by the same rule (1 for a stuck
     one).  Why the same rule: an action that left the state in k of its n training tries is allowed the
-    mean number of tries to leave at Laplace's estimate of that rate, whichever rank it has."""
-    counts = action_tries(episodes)
+    mean number of tries to leave at Laplace's estimate of that rate, whichever rank it has.
+    ``counts``: :func:`action_tries` of ``episodes``, when the caller has them already."""
+    counts = action_tries(episodes) if counts is None else counts
     stuck = _stuck(counts, cap)
 
-    def tries_in_a_row(s: str, a: str) -> int:
-        if a in stuck.get(s, set()):
-            return 1
-        n, left = counts.get((s, a), (0, 0))
-        return min(cap, -(-(n + 2) // (left + 1)))
+    def tries(s: str, a: str) -> int:
+        return 1 if a in stuck.get(s, set()) else _in_a_row(counts, s, a, cap)
 
-    first = {s: row[0] for s, row in ranked.items()}
     return Persistence(
-        repeatable(first, episodes, cap),
-        {s: tuple((a, tries_in_a_row(s, a)) for a in row[1:])
-         for s, row in sorted(ranked.items()) if len(row) > 1},
+        {s: tries(s, row[0]) for s, row in ranked.items() if row[0] not in stuck.get(s, set())},
+        {s: tuple((a, tries(s, a)) for a in row[1:]) for s, row in sorted(ranked.items()) if len(row) > 1},
     )
 
 
 def frozen_ranking(q: Mapping[str, Mapping[str, float]], episodes: list[EpisodeRecord],
-                   settings: EpisodicSettings) -> dict[str, list[str]]:
+                   settings: EpisodicSettings,
+                   counts: Mapping[tuple[str, str], tuple[int, int]] | None = None) -> dict[str, list[str]]:
     """The ranking a finished stage freezes into its program: :func:`ranked_policy` with the stuck
-    actions, the tries and the largest reward of ``episodes``."""
-    counts = action_tries(episodes)  # one pass over the steps for both the tries and the stuck actions
+    actions, the tries and the largest reward of ``episodes`` (``counts``: their :func:`action_tries`,
+    when the caller has them already)."""
+    counts = action_tries(episodes) if counts is None else counts  # the tries and the stuck actions
     tries = {k: n for k, (n, _) in counts.items()}
     span = max((st["reward"] for ep in episodes for st in ep.steps), default=0.0) or 1.0
     return ranked_policy(q, _stuck(counts, settings.cap), tries, settings.lcb_c, span)
@@ -653,6 +652,7 @@ def train(
         records.append(record)
         if on_episode is not None:
             on_episode(record)  # before the next reset: the session still shows the episode's end
-    ranking = frozen_ranking(q, records, settings)
+    counts = action_tries(records)  # one pass over every step, for the ranking and how it holds a state
+    ranking = frozen_ranking(q, records, settings, counts)
     return TrainingResult(q, {s: row[0] for s, row in ranking.items()}, records, program_outcomes,
-                          goal_outcomes, persistence(ranking, records, settings.cap))
+                          goal_outcomes, persistence(ranking, records, settings.cap, counts))
